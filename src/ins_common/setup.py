@@ -1,0 +1,31 @@
+"""ament_python package ins_common."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "ins_common"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={PACKAGE: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+        ("share/" + PACKAGE + "/launch", glob("launch/*.launch.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="INS maintainers",
+    maintainer_email="ins-maintainers@example.org",
+    description="Shared pure helpers (typed samples, config loading, errors) and thin rclpy helpers (parameters, QoS, diagnostics, node runner) for the INS packages.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            
+        ],
+    },
+)

@@ -1,0 +1,31 @@
+"""ament_python package ins_gps_bridge."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "ins_gps_bridge"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={PACKAGE: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+        ("share/" + PACKAGE + "/launch", glob("launch/*.launch.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="INS maintainers",
+    maintainer_email="ins-maintainers@example.org",
+    description="NMEA GPS bridge (pyserial + pynmea2) publishing sensor_msgs/NavSatFix, velocity and time reference; includes a simulated u-blox receiver on a pseudo-terminal.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "gps_node = ins_gps_bridge.gps_node:main"
+        ],
+    },
+)

@@ -1,0 +1,31 @@
+"""ament_python package ins_sim."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "ins_sim"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={PACKAGE: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+        ("share/" + PACKAGE + "/launch", glob("launch/*.launch.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="INS maintainers",
+    maintainer_email="ins-maintainers@example.org",
+    description="Pure truth trajectories (static, tilted, gyrating hand motion, turntable, car drive) shared by the simulated sensor board and the simulated GPS receiver.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            
+        ],
+    },
+)
