@@ -21,11 +21,9 @@ setup(
     zip_safe=False,
     maintainer="INS maintainers",
     maintainer_email="ins-maintainers@example.org",
-    description="rosbag2-compatible MCAP recording, playback, inspection and recovery for the INS graph.",
+    description="MCAP recording and playback",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [
-            
-        ],
+        "console_scripts": [],
     },
 )

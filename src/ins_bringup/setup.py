@@ -21,7 +21,7 @@ setup(
     zip_safe=False,
     maintainer="INS maintainers",
     maintainer_email="ins-maintainers@example.org",
-    description="Bring-up of the INS graph (process launcher, launch file) and the `ins` command line (demo, record, play, replay, info, recover, report).",
+    description="Bring-up and the ins command",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

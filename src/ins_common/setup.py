@@ -21,11 +21,9 @@ setup(
     zip_safe=False,
     maintainer="INS maintainers",
     maintainer_email="ins-maintainers@example.org",
-    description="Shared pure helpers (typed samples, config loading, errors) and thin rclpy helpers (parameters, QoS, diagnostics, node runner) for the INS packages.",
+    description="Shared helpers of the INS packages",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [
-            
-        ],
+        "console_scripts": [],
     },
 )

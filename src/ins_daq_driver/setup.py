@@ -21,7 +21,7 @@ setup(
     zip_safe=False,
     maintainer="INS maintainers",
     maintainer_email="ins-maintainers@example.org",
-    description="DAQ driver for the ETH low-cost INS sensor board: NI-DAQmx source and a simulated sensor board, publishing sensor_msgs/Imu and sensor_msgs/Temperature.",
+    description="DAQ driver of the INS sensor board",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

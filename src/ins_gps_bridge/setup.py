@@ -21,7 +21,7 @@ setup(
     zip_safe=False,
     maintainer="INS maintainers",
     maintainer_email="ins-maintainers@example.org",
-    description="NMEA GPS bridge (pyserial + pynmea2) publishing sensor_msgs/NavSatFix, velocity and time reference; includes a simulated u-blox receiver on a pseudo-terminal.",
+    description="NMEA GPS bridge",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -21,7 +21,7 @@ setup(
     zip_safe=False,
     maintainer="INS maintainers",
     maintainer_email="ins-maintainers@example.org",
-    description="Strapdown inertial navigation core (temperature compensation, Euler and quaternion mechanisation, gravity-vector righting, initialisation) and its ROS 2 node.",
+    description="Strapdown navigation core and node",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

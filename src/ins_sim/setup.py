@@ -21,11 +21,9 @@ setup(
     zip_safe=False,
     maintainer="INS maintainers",
     maintainer_email="ins-maintainers@example.org",
-    description="Pure truth trajectories (static, tilted, gyrating hand motion, turntable, car drive) shared by the simulated sensor board and the simulated GPS receiver.",
+    description="Truth trajectories for the INS simulators",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [
-            
-        ],
+        "console_scripts": [],
     },
 )

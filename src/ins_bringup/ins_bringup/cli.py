@@ -1,8 +1,63 @@
-"""The ``ins`` command line."""
+"""The ``ins`` command: one program with subcommands (see INTERFACE.md, "Command line").
 
+Each subcommand lives in the package that owns its work and exposes two functions,
+``add_arguments(parser)`` and ``run(args) -> int``; this module only dispatches. Modules are
+imported lazily so ``ins info`` does not pay for rclpy, and a user-facing error
+(:class:`ins_common.errors.InsError`) is printed as one line with a non-zero exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
 import sys
+from collections.abc import Sequence
+
+from ins_common.errors import InsError
+
+__all__ = ["COMMANDS", "main"]
+
+# name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("ins_bringup.demo", "run the whole graph on the simulated board, record, summarise"),
+}
 
 
-def main(argv: list[str] | None = None) -> int:
-    print("ins: placeholder", argv if argv is not None else sys.argv[1:])
-    return 0
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ins", description="Low-cost strapdown INS (ROS 2 Jazzy): demo, record, replay, bags."
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module)
+        # Subcommand arguments are added on demand (see main) to keep start-up cheap.
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    # Localhost-only DDS discovery unless the user chose otherwise (INTERFACE.md).
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    parser = _parser()
+    if args_list and args_list[0] in COMMANDS:
+        name = args_list[0]
+        module = importlib.import_module(COMMANDS[name][0])
+        sub = argparse.ArgumentParser(prog=f"ins {name}", description=COMMANDS[name][1])
+        module.add_arguments(sub)
+        args = sub.parse_args(args_list[1:])
+        try:
+            code: int = module.run(args)
+        except InsError as exc:
+            print(f"ins {name}: error: {exc}", file=sys.stderr)
+            return exc.exit_code
+        except KeyboardInterrupt:
+            return 130
+        return code
+    parser.parse_args(args_list)  # prints usage / errors for unknown commands
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,1 +1,3 @@
-"""Strapdown inertial navigation core (temperature compensation, Euler and quaternion mechanisation, gravity-vector righting, initialisation) and its ROS 2 node."""
+"""Strapdown inertial navigation core (temperature compensation, Euler and quaternion
+mechanisation, gravity-vector righting, initialisation) and its ROS 2 node.
+"""

@@ -1,0 +1,40 @@
+"""Registration of benchmark cases (see run.py)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+__all__ = ["REGISTRY", "Case", "Figure", "case"]
+
+
+@dataclass(frozen=True)
+class Figure:
+    name: str
+    value: float
+    unit: str
+    baseline: float | None = None
+    baseline_name: str = ""
+    goal: str = ""
+
+    def as_dict(self) -> dict[str, object]:
+        return {"name": self.name, "value": self.value, "unit": self.unit,
+                "baseline": self.baseline, "baseline_name": self.baseline_name,
+                "goal": self.goal}
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    doc: str
+    fn: Callable[[], Iterable[Figure]]
+
+
+REGISTRY: list[Case] = []
+
+
+def case(name: str) -> Callable[[Callable[[], Iterable[Figure]]], Callable[[], Iterable[Figure]]]:
+    def deco(fn: Callable[[], Iterable[Figure]]) -> Callable[[], Iterable[Figure]]:
+        REGISTRY.append(Case(name, (fn.__doc__ or "").strip().split("\n")[0], fn))
+        return fn
+    return deco
