@@ -1,0 +1,185 @@
+"""Starting the INS node graph as separate processes (our stand-in for ``ros2 launch``).
+
+There is no ``launch``/``ros2`` CLI on a pip-only ROS 2 install, so the bring-up starts each
+executable of the installed workspace (``<prefix>/lib/<package>/<executable>``, where
+``ros2 run`` looks) with ``--ros-args``: node name, namespace, parameter files and overrides.
+
+Stopping is ordered and bounded: the processes are stopped in reverse start order (so a recorder
+started first stops last and keeps everything), each with SIGINT, then SIGTERM, then SIGKILL.
+Every child runs in its own process group and gets SIGTERM from the kernel if this process dies
+(``PR_SET_PDEATHSIG``), so no node outlives the bring-up, even after a SIGKILL of the launcher.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+from ins_common.config import share_dir
+from ins_common.errors import InsError
+
+__all__ = ["Graph", "NodeProcess", "NodeSpec", "executable_path"]
+
+_PR_SET_PDEATHSIG = 1
+
+
+def executable_path(package: str, executable: str) -> Path:
+    """``<install prefix of package>/lib/<package>/<executable>`` (the ``ros2 run`` layout)."""
+    prefix = share_dir(package).parent.parent
+    path = prefix / "lib" / package / executable
+    if not path.is_file():
+        raise InsError(f"executable {package}/{executable} not found at {path}: build ros2_ws "
+                       "(bash scripts/setup.sh)")
+    return path
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
+    libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One process of the graph."""
+
+    package: str
+    executable: str
+    name: str
+    namespace: str = ""
+    params_files: tuple[Path, ...] = ()
+    overrides: Mapping[str, str] = field(default_factory=dict)  # name -> ROS CLI value text
+    args: tuple[str, ...] = ()  # program arguments before --ros-args
+    is_node: bool = True  # False: a plain program (no --ros-args appended)
+
+    def command(self) -> list[str]:
+        cmd = [str(executable_path(self.package, self.executable)), *self.args]
+        if self.is_node:
+            cmd += ["--ros-args", "-r", f"__node:={self.name}"]
+            if self.namespace:
+                cmd += ["-r", f"__ns:=/{self.namespace.strip('/')}"]
+            for f in self.params_files:
+                cmd += ["--params-file", str(f)]
+            for k, v in self.overrides.items():
+                cmd += ["-p", f"{k}:={v}"]
+        return cmd
+
+
+@dataclass
+class NodeProcess:
+    spec: NodeSpec
+    popen: subprocess.Popen[bytes]
+    log_path: Path | None
+    log: IO[bytes] | None = None
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+
+class Graph:
+    """A set of running processes, stopped in reverse order; usable as a context manager."""
+
+    def __init__(self, log_dir: Path | None = None, env: Mapping[str, str] | None = None) -> None:
+        self.log_dir = log_dir
+        if log_dir is not None:
+            log_dir.mkdir(parents=True, exist_ok=True)
+        base = dict(os.environ if env is None else env)
+        base.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        base.setdefault("PYTHONUNBUFFERED", "1")
+        self.env = base
+        self.procs: list[NodeProcess] = []
+
+    def __enter__(self) -> Graph:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_all()
+
+    def start(self, spec: NodeSpec) -> NodeProcess:
+        cmd = spec.command()
+        log: IO[bytes] | None = None
+        log_path: Path | None = None
+        if self.log_dir is not None:
+            log_path = self.log_dir / f"{spec.name}.log"
+            log = log_path.open("wb")
+        popen = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=log if log is not None else subprocess.DEVNULL,
+            stderr=subprocess.STDOUT if log is not None else None,
+            env=self.env,
+            start_new_session=True,
+            preexec_fn=_die_with_parent,
+        )
+        proc = NodeProcess(spec, popen, log_path, log)
+        self.procs.append(proc)
+        return proc
+
+    def dead(self) -> list[NodeProcess]:
+        """Processes that have exited (a node that died is a failure of the bring-up)."""
+        return [p for p in self.procs if not p.alive()]
+
+    def tail(self, proc: NodeProcess, lines: int = 5) -> str:
+        if proc.log_path is None or not proc.log_path.exists():
+            return ""
+        if proc.log is not None:
+            proc.log.flush()
+        text = proc.log_path.read_text(errors="replace").strip().splitlines()
+        return "\n".join(text[-lines:])
+
+    @staticmethod
+    def stop(proc: NodeProcess, timeout_s: float = 10.0) -> int:
+        if proc.alive():
+            for sig, wait in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 3.0),
+                              (signal.SIGKILL, 3.0)):
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.popen.pid, sig)
+                try:
+                    proc.popen.wait(timeout=wait)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+        rc = proc.popen.wait()
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.popen.pid, signal.SIGKILL)
+        if proc.log is not None and not proc.log.closed:
+            proc.log.close()
+        return rc
+
+    def stop_all(self, timeout_s: float = 10.0) -> dict[str, int]:
+        codes: dict[str, int] = {}
+        for proc in reversed(self.procs):
+            codes[proc.name] = self.stop(proc, timeout_s)
+        return codes
+
+    def wait_any_exit(self, seconds: float, poll_s: float = 0.1) -> NodeProcess | None:
+        """Sleep up to ``seconds``; return early with the first process that exited."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            dead = self.dead()
+            if dead:
+                return dead[0]
+            time.sleep(poll_s)
+        return None
+
+
+def override_text(value: object) -> str:
+    """A Python value as ROS CLI parameter text (``-p name:=text``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        return "[" + ",".join(override_text(v) for v in value) + "]"
+    return str(value)
