@@ -21,6 +21,7 @@ __all__ = ["COMMANDS", "main"]
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("ins_bringup.demo", "run the whole graph on the simulated board, record, summarise"),
+    "report": ("ins_bringup.report", "drift table and plot of a recorded run"),
 }
 
 
