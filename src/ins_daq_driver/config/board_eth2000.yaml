@@ -1,0 +1,1 @@
+../../../config/board_eth2000.yaml

@@ -1,0 +1,1 @@
+../../../config/daq_node.yaml
