@@ -1,0 +1,1 @@
+../../../config/gps_node.yaml
