@@ -22,6 +22,7 @@ __all__ = ["COMMANDS", "main"]
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("ins_bringup.demo", "run the whole graph on the simulated board, record, summarise"),
     "report": ("ins_bringup.report", "drift table and plot of a recorded run"),
+    "bringup": ("ins_bringup.bringup", "start the whole graph (simulation or hardware)"),
 }
 
 

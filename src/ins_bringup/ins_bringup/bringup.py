@@ -1,0 +1,217 @@
+"""``ins bringup``: the whole graph — recorder, ``daq_node``, ``gps_node``, ``strapdown_node`` —
+as separate processes with parameters from ``config/``, on the simulated board and receiver or
+on hardware, stopped cleanly (bag closed, no orphans) on Ctrl-C or after ``--duration``.
+
+Simulation (default): ``daq_node`` with ``backend: sim`` and a simulated u-blox receiver on a
+pseudo-terminal, read by ``gps_node`` through its real serial code path. Hardware
+(``--hardware``): ``backend: nidaqmx`` and the serial port given with ``--port``.
+
+Node names and the namespace can be overridden (``--namespace``, ``--name daq_node=imu0``), as
+can any parameter (``--param strapdown_node.mechanisation=quaternion``) or whole parameter files
+(``--params-file strapdown_node=FILE.yaml``). On a machine with a full ROS 2 install,
+``ros2 launch ins_bringup ins.launch.py`` starts the same graph.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import signal
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+
+from ins_bringup.graph import Graph, NodeSpec
+from ins_common.config import config_path
+from ins_common.errors import ConfigError, InsError
+from ins_sim.trajectory import SCENARIOS, make_trajectory
+
+__all__ = [
+    "BringupOptions",
+    "add_arguments",
+    "graph_specs",
+    "options_from_args",
+    "run",
+    "running_graph",
+    "sim_receiver",
+]
+
+NODES = {
+    "daq_node": ("ins_daq_driver", "daq_node", "daq_node.yaml"),
+    "gps_node": ("ins_gps_bridge", "gps_node", "gps_node.yaml"),
+    "strapdown_node": ("ins_nav_core", "strapdown_node", "strapdown_node.yaml"),
+}
+
+
+@dataclass
+class BringupOptions:
+    hardware: bool = False
+    scenario: str = "static_level"
+    seed: int = 0
+    gps: bool = True
+    port: str | None = None  # hardware serial port (sim: the simulated receiver's pty)
+    baud: int | None = None
+    namespace: str = ""
+    names: dict[str, str] = field(default_factory=dict)
+    params: dict[str, dict[str, str]] = field(default_factory=dict)
+    params_files: dict[str, list[Path]] = field(default_factory=dict)
+    record: Path | None = None
+    record_args: list[str] = field(default_factory=list)
+    log_dir: Path | None = None
+
+
+def _node_spec(key: str, opts: BringupOptions, fixed: dict[str, str]) -> NodeSpec:
+    package, exe, cfg = NODES[key]
+    overrides = {**fixed, **opts.params.get(key, {})}
+    return NodeSpec(
+        package, exe, opts.names.get(key, key), namespace=opts.namespace,
+        params_files=(config_path(package, cfg), *opts.params_files.get(key, [])),
+        overrides=overrides,
+    )
+
+
+def graph_specs(opts: BringupOptions, gps_port: str | None) -> list[NodeSpec]:
+    """Specs in start order: recorder first (so it stops last and keeps everything)."""
+    specs: list[NodeSpec] = []
+    if opts.record is not None:
+        args = ["record", "-o", str(opts.record), *opts.record_args]
+        specs.append(NodeSpec("ins_bringup", "ins", "recorder", args=tuple(args), is_node=False))
+    daq: dict[str, str] = {"backend": "nidaqmx" if opts.hardware else "sim"}
+    if not opts.hardware:
+        daq.update({"sim_scenario": opts.scenario, "sim_seed": str(opts.seed)})
+    specs.append(_node_spec("daq_node", opts, daq))
+    if opts.gps and gps_port is not None:
+        gps = {"port": gps_port}
+        if opts.baud is not None:
+            gps["baud"] = str(opts.baud)
+        specs.append(_node_spec("gps_node", opts, gps))
+    specs.append(_node_spec("strapdown_node", opts, {}))
+    return specs
+
+
+@contextlib.contextmanager
+def sim_receiver(opts: BringupOptions, link: Path) -> Iterator[str | None]:
+    """The simulated receiver on a pty for the scenario (or nothing on hardware / no GPS)."""
+    if opts.hardware or not opts.gps:
+        yield opts.port
+        return
+    from ins_gps_bridge.sim_receiver import SimReceiverConfig, start_sim_receiver
+
+    traj = make_trajectory(opts.scenario)
+    rx, path = start_sim_receiver(traj, link=link, config=SimReceiverConfig(seed=opts.seed))
+    try:
+        yield path
+    finally:
+        rx.close()
+
+
+@contextlib.contextmanager
+def running_graph(opts: BringupOptions, work_dir: Path) -> Iterator[Graph]:
+    """Start everything; on exit stop the nodes in reverse order and the simulated receiver."""
+    work_dir.mkdir(parents=True, exist_ok=True)
+    with sim_receiver(opts, work_dir / "gps_pty") as port:
+        graph = Graph(log_dir=opts.log_dir or work_dir / "logs")
+        try:
+            for spec in graph_specs(opts, port):
+                graph.start(spec)
+                if spec.name == "recorder":
+                    time.sleep(1.0)  # let the recorder discover the topics before data flows
+            yield graph
+        finally:
+            codes = graph.stop_all()
+            bad = {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT)}
+            if bad:
+                print(f"ins: processes that did not stop cleanly (exit codes): {bad}",
+                      file=sys.stderr)
+
+
+def _pairs(values: Sequence[str], what: str) -> list[tuple[str, str]]:
+    out = []
+    for v in values:
+        key, sep, rest = v.partition("=")
+        if not sep or not key or not rest:
+            raise ConfigError(f"{what} must look like KEY=VALUE, got {v!r}")
+        out.append((key, rest))
+    return out
+
+
+def add_arguments(p: argparse.ArgumentParser, demo: bool = False) -> None:
+    if not demo:
+        p.add_argument("--hardware", action="store_true",
+                       help="NI-DAQmx card and a real serial GPS instead of the simulation")
+        p.add_argument("--port", help="GPS serial port (hardware), e.g. /dev/ttyACM0")
+        p.add_argument("--baud", type=int, help="GPS serial speed (default from config)")
+        p.add_argument("--record", type=Path, help="record all topics to this MCAP bag")
+        p.add_argument("--duration", type=float, default=None,
+                       help="stop after this many seconds (default: run until Ctrl-C)")
+        p.add_argument("--scenario", default="static_level", choices=SCENARIOS,
+                       help="simulated scenario (default static_level)")
+        p.add_argument("--seed", type=int, default=0, help="seed of the simulation")
+        p.add_argument("--work-dir", type=Path, default=Path("out/bringup"),
+                       help="logs and the simulated receiver's pty link (default out/bringup)")
+    p.add_argument("--no-gps", action="store_true", help="start without gps_node")
+    p.add_argument("--namespace", default="", help="namespace of all nodes")
+    p.add_argument("--name", action="append", default=[], metavar="NODE=NAME",
+                   help="rename a node, e.g. daq_node=imu0 (repeatable)")
+    p.add_argument("--param", action="append", default=[], metavar="NODE.NAME=VALUE",
+                   help="override a parameter, e.g. strapdown_node.mechanisation=quaternion")
+    p.add_argument("--params-file", action="append", default=[], metavar="NODE=FILE",
+                   help="extra parameter file for a node (applied after config/)")
+
+
+def options_from_args(args: argparse.Namespace) -> BringupOptions:
+    opts = BringupOptions(
+        hardware=getattr(args, "hardware", False), scenario=args.scenario, seed=args.seed,
+        gps=not args.no_gps, port=getattr(args, "port", None), baud=getattr(args, "baud", None),
+        namespace=args.namespace, record=getattr(args, "record", None),
+    )
+    for node, name in _pairs(args.name, "--name"):
+        if node not in NODES:
+            raise ConfigError(f"--name: unknown node {node!r}; one of {', '.join(NODES)}")
+        opts.names[node] = name
+    for key, value in _pairs(args.param, "--param"):
+        node, dot, pname = key.partition(".")
+        if node not in NODES or not dot or not pname:
+            raise ConfigError(f"--param must look like NODE.NAME=VALUE with NODE one of "
+                              f"{', '.join(NODES)}, got {key!r}")
+        opts.params.setdefault(node, {})[pname] = value
+    for node, path in _pairs(args.params_file, "--params-file"):
+        if node not in NODES:
+            raise ConfigError(f"--params-file: unknown node {node!r}")
+        if not Path(path).is_file():
+            raise ConfigError(f"--params-file: no such file {path}")
+        opts.params_files.setdefault(node, []).append(Path(path))
+    if opts.hardware and opts.gps and not opts.port:
+        raise ConfigError("--hardware needs --port PATH for the GPS receiver (or --no-gps)")
+    return opts
+
+
+def run(args: argparse.Namespace) -> int:
+    opts = options_from_args(args)
+    stop = {"flag": False}
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop["flag"] = True
+
+    signal.signal(signal.SIGTERM, on_signal)
+    mode = "hardware" if opts.hardware else f"simulation ({opts.scenario})"
+    t0 = time.monotonic()
+    try:
+        with running_graph(opts, args.work_dir) as graph:
+            print(f"ins bringup: {mode}; " + ", ".join(p.name for p in graph.procs)
+                  + f"; logs in {graph.log_dir}; Ctrl-C stops", flush=True)
+            while not stop["flag"]:
+                if args.duration is not None and time.monotonic() - t0 >= args.duration:
+                    break
+                dead = graph.wait_any_exit(0.5)
+                if dead is not None:
+                    raise InsError(f"{dead.name} exited with code {dead.popen.returncode}: "
+                                   f"{graph.tail(dead, 3)}")
+    except KeyboardInterrupt:
+        print("\nins bringup: stopping", flush=True)
+    if opts.record is not None:
+        print(f"ins bringup: recorded {opts.record}")
+    return 0
