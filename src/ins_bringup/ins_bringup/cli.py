@@ -23,6 +23,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("ins_bringup.demo", "run the whole graph on the simulated board, record, summarise"),
     "report": ("ins_bringup.report", "drift table and plot of a recorded run"),
     "bringup": ("ins_bringup.bringup", "start the whole graph (simulation or hardware)"),
+    "record": ("ins_bag.recorder", "record topics to a rosbag2-compatible MCAP bag"),
+    "play": ("ins_bag.player", "play a bag back onto the graph with its original timing"),
+    "info": ("ins_bag.info", "topics, types, counts, rates, duration of a bag"),
+    "recover": ("ins_bag.recover", "rewrite a bag cut short as a clean, indexed file"),
 }
 
 

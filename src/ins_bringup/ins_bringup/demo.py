@@ -73,7 +73,8 @@ class _Progress:
 
     def line(self, elapsed: float, total: float) -> str:
         if self.last is None:
-            state = "initialising (keep still)" if elapsed < self.init_s + 2 else "waiting for ins/odom"
+            state = ("initialising (keep still)" if elapsed < self.init_s + 2
+                     else "waiting for ins/odom")
             return f"{elapsed:5.1f}/{total:.0f} s  {state}"
         p = self.last
         return (f"{elapsed:5.1f}/{total:.0f} s  navigating  "
