@@ -1,0 +1,35 @@
+# Temperature compensation model of the ETH 2000 sensor board (paper §6.5), read by
+# ins_nav_core (strapdown_node parameter `compensation_file`, `ins replay`). Plain YAML, not a ROS
+# parameter file.
+#
+# Per imu_link channel, the zero-offset (bias) model, in the channel's ADC ticks:
+#     b = si_per_unit * ( P(x0 + x_per_c * T_mean) + dtdt * dT/dt )
+#   poly          P, coefficients highest power first, ticks per (input unit)^k
+#   x0, x_per_c   input of P: x = x0 + x_per_c * T, with T in °C (default x = T in °C)
+#   si_per_unit   size of one tick in SI: m/s² (accelerometers) or rad/s (gyros), > 0
+#   dtdt          dynamic term, ticks per (°C/s) of the board temperature's rate of change
+#   mean_window_s T_mean = mean of the board temperature over this window, s (>= 0; the
+#                 sensor's own temperature lags the board air: paper, ENV05 ~400 s)
+# It is applied relative to the reference taken at initialisation, b(T) - b(T_ref), so constant
+# terms cancel. imu_link y = -board x: the y channels carry the board x sensors with the sign
+# flipped.
+#
+# Tick sizes (board calibration, config/board_eth2000.yaml; 1 LSB = 1.2207 mV):
+#   ADXL210 5.549 mg = 0.054413 m/s²; ENC03 0.18219 °/s = 0.0031798 rad/s;
+#   ENV05 0.046238 °/s = 0.00080701 rad/s.
+# Static slopes from the paper's magnitudes: ADXL210 5 ticks over 60 °C (the paper's own fit,
+# a_comp = a_mess - 0.1 (T - T_ref), rounds this to 0.1), ENC03 150 ticks over 60 °C, ENV05 30
+# ticks over 60 °C. The paper states no sign for the gyros; positive slopes here.
+# ENC03 dynamic term (the paper found none): fitted on the simulated board by
+# tests/nav/test_compensation.py::test_enc03_dtdt_fit_on_simulated_board (a board-temperature
+# ramp, least squares of the residual gyro offset on the smoothed dT/dt of the 60 s mean).
+name: eth2000
+# Smoothing time constant of the dT/dt estimate, s (> 0).
+dtdt_tau_s: 30.0
+channels:
+  accel_x: {poly: [0.0833, 0.0], si_per_unit: 0.054413, mean_window_s: 60.0}
+  accel_y: {poly: [-0.0833, 0.0], si_per_unit: 0.054413, mean_window_s: 60.0}
+  accel_z: {poly: [0.0833, 0.0], si_per_unit: 0.054413, mean_window_s: 60.0}
+  rate_x: {poly: [2.5, 0.0], si_per_unit: 0.0031798, mean_window_s: 60.0, dtdt: 0.0}
+  rate_y: {poly: [-2.5, 0.0], si_per_unit: 0.0031798, mean_window_s: 60.0, dtdt: 0.0}
+  rate_z: {poly: [0.5, 0.0], si_per_unit: 0.00080701, mean_window_s: 400.0}

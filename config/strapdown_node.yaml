@@ -1,0 +1,109 @@
+# strapdown_node: the paper's 'Espresso' strapdown navigation (ins_nav_core).
+# The single copy of every default (INTERFACE.md names the contract parameters; the rest are the
+# node's own). Every key: meaning, unit, range. Override with --ros-args -p NAME:=VALUE or with
+# `ins replay --set NAME=VALUE`.
+/**:
+  ros__parameters:
+    # --- contract parameters (INTERFACE.md) ---------------------------------------------------
+    # Attitude mechanisation: "euler" (the paper's heading-pitch-bank angles, singular at
+    # pitch ±90°) or "quaternion" (no singularity, the paper's recommendation in §7.2.5).
+    mechanisation: euler
+    # Gravity-vector righting on at start (the paper's 'feedback'); switch at run time with
+    # the ins/set_righting service. bool.
+    righting: true
+    # Initialise by itself on the first init_duration_s of data (as if ins/initialize had been
+    # called at start); after a refused window it tries again. bool.
+    auto_initialize: true
+    # Length of the at-rest initialisation window, s, range 0.5 .. 600.
+    init_duration_s: 5.0
+    # "assume_level" (the paper's: flat and at rest) or "level_from_gravity" (bank and pitch from
+    # the averaged accelerometers; needs factory_accel_bias_m_s2 from a calibration).
+    init_mode: assume_level
+    # ENU yaw of the board's forward axis at initialisation, degrees, range -360 .. 360
+    # (90 = forward is north, the paper's definition; 0 = east).
+    initial_heading_deg: 90.0
+    # Magnitude of gravity used by the mechanisation, m/s², range 9.7 .. 9.9.
+    gravity: 9.80665
+
+    # --- righting (paper §6.3; Mahony-style complementary loop) ------------------------------
+    # Proportional gain pulling bank and pitch toward the gravity vector, 1/s, range 0 .. 10.
+    c_reg_phi: 0.2
+    # Integral gain regulating the rate drift back to zero, 1/s², range 0 .. 10
+    # (critically damped for c_reg_omega = c_reg_phi²/4).
+    c_reg_omega: 0.01
+    # Gate: righting is off while | |f| - g | exceeds this, m/s², range 0 .. 10.
+    righting_accel_gate_m_s2: 0.3
+    # Gate: righting is off while the rotation rate |ω| exceeds this, rad/s, range 0 .. 10.
+    righting_rate_gate_rad_s: 0.35
+    # Gate stays closed this long after the board is quiet again, s, range 0 .. 60.
+    righting_holdoff_s: 0.5
+    # Limit of the rate-drift estimate per axis, rad/s, range 0 .. 1.
+    righting_max_bias_rad_s: 0.1
+
+    # --- initialisation window tests (paper §6.4, §7.2.4) ------------------------------------
+    # Largest accelerometer standard deviation in the window before "the board moved", m/s²,
+    # range 0 .. 10 (ADXL210 noise ≈ 0.04 m/s² rms).
+    init_max_accel_stddev_m_s2: 0.3
+    # Largest gyro standard deviation in the window before "the board moved", rad/s,
+    # range 0 .. 1.
+    init_max_rate_stddev_rad_s: 0.03
+    # Largest mean rate accepted as a gyro zero offset (more is a steady turn), rad/s,
+    # range 0 .. 1.
+    init_max_rate_mean_rad_s: 0.35
+    # Largest | |mean f| - g | in the window, m/s², range 0 .. 10.
+    init_max_gravity_error_m_s2: 1.0
+    # Accelerometer zero offsets from a factory calibration (imu_link x, y, z), m/s²; used only
+    # by init_mode level_from_gravity.
+    factory_accel_bias_m_s2: [0.0, 0.0, 0.0]
+
+    # --- temperature compensation (paper §6.5) ------------------------------------------------
+    # Apply the temperature compensation (relative to the temperature at initialisation). bool.
+    compensation: true
+    # Compensation model file; empty = the installed compensation_eth2000.yaml of ins_nav_core.
+    compensation_file: ""
+    # No imu/temperature for this long: compensation off (with a diagnostic), s, range 0.1 .. 60.
+    temperature_timeout_s: 2.0
+
+    # --- robustness ---------------------------------------------------------------------------
+    # A gap between IMU stamps above this resets the navigation and re-initialises, s,
+    # range 0.01 .. 60.
+    gap_threshold_s: 0.5
+    # Euler mode: above this |pitch| the node reports the singularity and steps on a
+    # quaternion, degrees, range 45 .. 89.9.
+    singular_pitch_deg: 85.0
+
+    # --- error model (covariances of ins/odom and imu/data) -----------------------------------
+    # Accelerometer white noise density, m/s²/√Hz, range 0 .. 1 (ADXL210: 500 µg/√Hz).
+    accel_noise_density: 0.005
+    # Gyro white noise density, rad/s/√Hz, range 0 .. 1.
+    gyro_noise_density: 0.0017
+    # Accelerometer zero-offset uncertainty after initialisation, m/s², range 0 .. 10
+    # (½ ADC step = 0.027 m/s²).
+    accel_bias_stddev_m_s2: 0.03
+    # Gyro zero-offset uncertainty after initialisation, rad/s, range 0 .. 1
+    # (½ ADC step of the ENC03 = 0.0016 rad/s).
+    gyro_bias_stddev_rad_s: 0.0016
+    # Accelerometer zero-offset random walk, m/s²/√s, range 0 .. 1.
+    accel_bias_walk: 0.0001
+    # Gyro zero-offset random walk, rad/s/√s, range 0 .. 1.
+    gyro_bias_walk: 0.0001
+    # Initial bank/pitch uncertainty (assume_level: how flat the board is), degrees, 0 .. 90.
+    init_tilt_stddev_deg: 1.0
+    # Initial heading uncertainty, degrees, range 0 .. 180.
+    init_heading_stddev_deg: 5.0
+    # Covariance propagation interval, s, range 0.001 .. 1.
+    covariance_interval_s: 0.05
+
+    # --- ROS interface ------------------------------------------------------------------------
+    # Subscribe imu/data_raw and imu/temperature best-effort (for drivers that publish
+    # best-effort) instead of reliable. bool.
+    best_effort: false
+    # Subscription queue depth, messages, range 10 .. 100000 (≥ 1 s of data at 2 kHz).
+    queue_depth: 2000
+    # Publish the outputs for every n-th IMU sample (1 = every sample), range 1 .. 1000.
+    publish_every: 1
+    # Period of the /diagnostics status, s, range 0.1 .. 60.
+    diagnostics_period_s: 1.0
+    # ins/initialize answers "data stopped" when no IMU sample came for this long, s,
+    # range 0.1 .. 60.
+    data_timeout_s: 1.0

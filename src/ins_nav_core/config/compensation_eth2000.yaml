@@ -1,0 +1,1 @@
+../../../config/compensation_eth2000.yaml

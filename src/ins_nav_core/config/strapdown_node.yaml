@@ -1,0 +1,1 @@
+../../../config/strapdown_node.yaml

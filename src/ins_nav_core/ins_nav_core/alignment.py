@@ -1,0 +1,139 @@
+"""Initialisation (paper §6.4 and §7.2.4; pure, no rclpy).
+
+The paper needs 15 initial values: six zero offsets, the reference temperature, v0 = 0, s0 = 0
+and the attitude φ0. The board must be at rest for the window; the mean of each channel is
+taken, and the window is refused when any channel's standard deviation exceeds its threshold
+(the board moved), when the mean rate is larger than any plausible zero offset (the board
+turned steadily), or when the mean specific force is not about g.
+
+Modes:
+
+- ``assume_level`` (the paper's): flat and at rest, so α = β = 0, γ = 0 (heading =
+  ``initial_heading_deg``); accelerometer zero offsets = mean − (0, 0, g), gyro zero offsets =
+  mean rate. Any real tilt t is absorbed into the accelerometer offsets (≈ g·t).
+- ``level_from_gravity``: the accelerometer zero offsets come from a factory calibration
+  (config); bank and pitch follow from the averaged, offset-corrected specific force
+  (α = atan2(f_y, f_z), β = atan2(f_x, √(f_y² + f_z²)) in ``imu_link``), so a tilted start is
+  right. Gyro zero offsets = mean rate.
+
+The Earth rate (15 °/h ≈ 0.004 °/s, below one ADC step of every gyro of the board) is not
+separated from the gyro zero offsets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ins_nav_core.compensation import CHANNELS
+
+__all__ = ["AlignmentConfig", "AlignmentResult", "AlignmentWindow"]
+
+_SENSOR_NAMES = (
+    "accelerometer x", "accelerometer y", "accelerometer z", "gyro x", "gyro y", "gyro z",
+)
+
+
+@dataclass(frozen=True, slots=True)
+class AlignmentConfig:
+    duration_s: float = 5.0
+    mode: str = "assume_level"
+    gravity_m_s2: float = 9.80665
+    max_accel_stddev_m_s2: float = 0.3
+    max_rate_stddev_rad_s: float = 0.03
+    max_rate_mean_rad_s: float = 0.35
+    max_gravity_error_m_s2: float = 1.0
+    factory_accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    min_samples: int = 10
+
+
+@dataclass(frozen=True, slots=True)
+class AlignmentResult:
+    ok: bool
+    reason: str
+    accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rate_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    euler_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    temperature_ref_c: float | None = None
+    stddev: tuple[float, ...] = ()
+    samples: int = 0
+
+
+class AlignmentWindow:
+    """Accumulates the at-rest window sample by sample (O(1) memory)."""
+
+    def __init__(self, config: AlignmentConfig, t0_ns: int) -> None:
+        self.config = config
+        self.t0_ns = t0_ns
+        self.t_last_ns = t0_ns
+        self.n = 0
+        self._ref = [0.0] * 6  # first sample: shift for a numerically safe variance
+        self._s = [0.0] * 6
+        self._ss = [0.0] * 6
+
+    def add(self, t_ns: int, values: tuple[float, float, float, float, float, float]) -> bool:
+        """Add one sample (ax, ay, az, wx, wy, wz); returns True once the window is full."""
+        if self.n == 0:
+            self._ref = list(values)
+        s, ss, ref = self._s, self._ss, self._ref
+        for i in range(6):
+            d = values[i] - ref[i]
+            s[i] += d
+            ss[i] += d * d
+        self.n += 1
+        self.t_last_ns = t_ns
+        return self.elapsed_s >= self.config.duration_s and self.n >= self.config.min_samples
+
+    @property
+    def elapsed_s(self) -> float:
+        return (self.t_last_ns - self.t0_ns) * 1e-9
+
+    def finish(self, temperature_ref_c: float | None) -> AlignmentResult:
+        cfg = self.config
+        n = self.n
+        if n < cfg.min_samples:
+            return AlignmentResult(False, f"only {n} samples in the initialisation window")
+        mean = [self._ref[i] + self._s[i] / n for i in range(6)]
+        std = [math.sqrt(max(0.0, self._ss[i] / n - (self._s[i] / n) ** 2)) for i in range(6)]
+        for i in range(6):
+            limit = cfg.max_accel_stddev_m_s2 if i < 3 else cfg.max_rate_stddev_rad_s
+            if std[i] > limit:
+                unit = "m/s²" if i < 3 else "rad/s"
+                return AlignmentResult(
+                    False,
+                    f"the board moved during initialisation: {_SENSOR_NAMES[i]} "
+                    f"({CHANNELS[i]}) standard deviation {std[i]:.4g} {unit} > {limit:.4g}",
+                    stddev=tuple(std), samples=n,
+                )
+        for i in range(3, 6):
+            if abs(mean[i]) > cfg.max_rate_mean_rad_s:
+                return AlignmentResult(
+                    False,
+                    f"the board turned during initialisation: {_SENSOR_NAMES[i]} mean "
+                    f"{mean[i]:.4g} rad/s > {cfg.max_rate_mean_rad_s:.4g}",
+                    stddev=tuple(std), samples=n,
+                )
+        fb = (mean[0], mean[1], mean[2])
+        g = cfg.gravity_m_s2
+        norm = math.sqrt(fb[0] ** 2 + fb[1] ** 2 + fb[2] ** 2)
+        if abs(norm - g) > cfg.max_gravity_error_m_s2:
+            return AlignmentResult(
+                False,
+                f"mean specific force {norm:.3f} m/s² is not gravity ({g:.3f}): "
+                "check the accelerometer calibration",
+                stddev=tuple(std), samples=n,
+            )
+        rate_bias = (mean[3], mean[4], mean[5])
+        if cfg.mode == "assume_level":
+            accel_bias = (fb[0], fb[1], fb[2] - g)
+            euler = (0.0, 0.0, 0.0)
+        elif cfg.mode == "level_from_gravity":
+            accel_bias = cfg.factory_accel_bias_m_s2
+            fx, fy, fz = (fb[i] - accel_bias[i] for i in range(3))
+            euler = (math.atan2(fy, fz), math.atan2(fx, math.hypot(fy, fz)), 0.0)
+        else:
+            raise ValueError(f"unknown init_mode {cfg.mode!r}")
+        return AlignmentResult(
+            True, "initialised", accel_bias, rate_bias, euler, temperature_ref_c,
+            tuple(std), n,
+        )

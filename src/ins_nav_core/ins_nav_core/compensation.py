@@ -1,0 +1,171 @@
+"""Temperature compensation of the six inertial channels (paper §6.5; pure, no rclpy).
+
+Every channel of ``imu_link`` (``accel_x`` … ``rate_z``) has a bias model
+
+    b(T̄, Ṫ) = k · [ P(x(T̄)) + d · Ṫ ],      x(T) = x0 + x_per_c · T
+
+with ``P`` a polynomial (``poly``, highest power first) in the model's own input unit ``x`` (°C
+when x0 = 0 and x_per_c = 1, or e.g. raw temperature-channel ticks for the paper's ENV05 fit),
+output in the model's unit (e.g. ADC ticks), scaled to SI by ``k`` (``si_per_unit``), ``T̄`` the
+temperature averaged over ``mean_window_s`` (an exponential mean with τ = window/2, the same
+mean delay as the paper's ~400 s box mean for the ENV05), ``Ṫ`` the rate of change of the board
+temperature in °C/s (smoothed with ``dtdt_tau_s``) and ``d`` (``dtdt``) the dynamic term the
+paper found for the ENC03 but did not model.
+
+The compensation is applied **relative to the reference** taken at initialisation: the
+subtracted correction is b(T̄, Ṫ) − b(T̄_ref, Ṫ_ref), so every constant term cancels and the
+zero offsets measured in the initialisation window stay exact at T_ref.
+
+Paper values (ticks of the 12-bit ADC; ``config/compensation_eth2000.yaml`` converts them):
+ADXL210 a_comp = a_mess − 0.1·(T − T_ref) ticks; ENC03 ~150 ticks over 60 °C plus a dT/dt term
+of similar size; ENV05 ω_comp = ω_mess + 2.608e-5·T³ − 0.0435·T² + 23.213·T − 1981.2 with T in
+temperature-channel ticks (so b = −P).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ins_common.config import load_yaml
+from ins_common.errors import ConfigError
+
+__all__ = [
+    "CHANNELS",
+    "ChannelModel",
+    "CompensationModel",
+    "TemperatureTracker",
+    "load_compensation",
+]
+
+CHANNELS = ("accel_x", "accel_y", "accel_z", "rate_x", "rate_y", "rate_z")
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelModel:
+    poly: tuple[float, ...] = ()
+    x0: float = 0.0
+    x_per_c: float = 1.0
+    si_per_unit: float = 1.0
+    dtdt: float = 0.0
+    mean_window_s: float = 0.0
+
+    def bias(self, t_mean_c: float, dtdt_c_s: float) -> float:
+        x = self.x0 + self.x_per_c * t_mean_c
+        p = 0.0
+        for c in self.poly:
+            p = p * x + c
+        return self.si_per_unit * (p + self.dtdt * dtdt_c_s)
+
+
+@dataclass(frozen=True, slots=True)
+class CompensationModel:
+    channels: tuple[ChannelModel, ...]  # in CHANNELS order
+    dtdt_tau_s: float = 30.0
+    name: str = ""
+
+    @property
+    def windows_s(self) -> tuple[float, ...]:
+        return tuple(sorted({c.mean_window_s for c in self.channels}))
+
+
+def _float(d: dict[str, Any], key: str, default: float, where: str) -> float:
+    v = d.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ConfigError(f"{where}: '{key}' must be a finite number, got {v!r}")
+    return float(v)
+
+
+def load_compensation(path: str | Path) -> CompensationModel:
+    """Read a compensation file (see ``config/compensation_eth2000.yaml``)."""
+    data = load_yaml(path)
+    if not isinstance(data, dict) or not isinstance(data.get("channels"), dict):
+        raise ConfigError(f"{path}: expected a mapping with 'channels'")
+    chans = data["channels"]
+    unknown = sorted(set(chans) - set(CHANNELS))
+    if unknown:
+        raise ConfigError(f"{path}: unknown channels {', '.join(unknown)}; use {CHANNELS}")
+    models: list[ChannelModel] = []
+    for name in CHANNELS:
+        spec = chans.get(name) or {}
+        where = f"{path}: channel {name}"
+        if not isinstance(spec, dict):
+            raise ConfigError(f"{where}: expected a mapping")
+        poly = spec.get("poly", [])
+        if not isinstance(poly, list) or not all(
+            isinstance(c, (int, float)) and not isinstance(c, bool) for c in poly
+        ):
+            raise ConfigError(f"{where}: 'poly' must be a list of numbers")
+        window = _float(spec, "mean_window_s", 0.0, where)
+        if window < 0:
+            raise ConfigError(f"{where}: 'mean_window_s' must be ≥ 0")
+        models.append(ChannelModel(
+            poly=tuple(float(c) for c in poly),
+            x0=_float(spec, "x0", 0.0, where),
+            x_per_c=_float(spec, "x_per_c", 1.0, where),
+            si_per_unit=_float(spec, "si_per_unit", 1.0, where),
+            dtdt=_float(spec, "dtdt", 0.0, where),
+            mean_window_s=window,
+        ))
+    tau = _float(data, "dtdt_tau_s", 30.0, str(path))
+    if tau <= 0:
+        raise ConfigError(f"{path}: 'dtdt_tau_s' must be > 0")
+    return CompensationModel(tuple(models), tau, str(data.get("name", Path(path).stem)))
+
+
+class TemperatureTracker:
+    """Board temperature state: latest value, window means and a smoothed dT/dt.
+
+    ``update`` takes each temperature sample with its time; the exponential means use the
+    actual spacing of the samples, so any temperature rate works.
+    """
+
+    def __init__(self, windows_s: tuple[float, ...], dtdt_tau_s: float) -> None:
+        self.windows_s = windows_s
+        self.dtdt_tau_s = dtdt_tau_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.t_ns: int | None = None
+        self.latest_c = math.nan
+        self.means: dict[float, float] = {w: math.nan for w in self.windows_s}
+        self._slow = math.nan
+        self.dtdt_c_s = 0.0
+
+    @property
+    def valid(self) -> bool:
+        return self.t_ns is not None
+
+    def update(self, t_ns: int, temp_c: float) -> bool:
+        """Add one sample; returns False (and ignores it) when it is not finite or goes back."""
+        if not math.isfinite(temp_c):
+            return False
+        if self.t_ns is None:
+            self.t_ns = t_ns
+            self.latest_c = temp_c
+            self.means = {w: temp_c for w in self.windows_s}
+            self._slow = temp_c
+            self.dtdt_c_s = 0.0
+            return True
+        dt = (t_ns - self.t_ns) * 1e-9
+        if dt <= 0.0:
+            return False
+        self.t_ns = t_ns
+        self.latest_c = temp_c
+        for w in self.windows_s:
+            if w <= 0.0:
+                self.means[w] = temp_c
+            else:
+                k = 1.0 - math.exp(-dt / (0.5 * w))
+                self.means[w] += k * (temp_c - self.means[w])
+        tau = self.dtdt_tau_s
+        k = 1.0 - math.exp(-dt / tau)
+        # d/dt of a first-order low-pass is (T − T_lp)/τ: a smoothed derivative; smooth it again.
+        self._slow += k * (temp_c - self._slow)
+        self.dtdt_c_s += k * ((temp_c - self._slow) / tau - self.dtdt_c_s)
+        return True
+
+    def biases(self, model: CompensationModel) -> tuple[float, ...]:
+        return tuple(c.bias(self.means[c.mean_window_s], self.dtdt_c_s) for c in model.channels)
