@@ -112,7 +112,7 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
 
         return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
     if compression == "lz4":
-        import lz4.frame
+        import lz4.frame  # type: ignore[import-untyped]
 
         out: bytes = lz4.frame.decompress(data)
         return out
@@ -128,8 +128,10 @@ class BagReader:
     (name -> list of key/value maps).
     """
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], scan: bool = False) -> None:
+        """Open ``path``; ``scan=True`` ignores the index and reads every record (recovery)."""
         self.path = Path(path)
+        self._force_scan = scan
         try:
             self._fh = open(self.path, "rb")  # noqa: SIM115 - closed in close()
         except FileNotFoundError:
@@ -299,7 +301,10 @@ class BagReader:
         except (ValueError, struct.error, UnicodeDecodeError):
             raise BagFormatError(f"{self.path}: damaged MCAP header") from None
         self._data_start = 17 + length
-        if self._read_summary():
+        if self.size >= self._data_start + _FOOTER_LEN:
+            tail = self._read_at(self.size - _FOOTER_LEN, _FOOTER_LEN)
+            self.closed_properly = tail[-8:] == MAGIC and tail[0] == _OP_FOOTER
+        if not self._force_scan and self._read_summary():
             return
         self._scan()
 
@@ -309,8 +314,7 @@ class BagReader:
         tail = self._read_at(self.size - _FOOTER_LEN, _FOOTER_LEN)
         if tail[-8:] != MAGIC or tail[0] != _OP_FOOTER:
             return False
-        summary_start, summary_offset_start, crc = struct.unpack_from("<QQI", tail, 9)
-        self.closed_properly = True
+        summary_start, _summary_offset, crc = struct.unpack_from("<QQI", tail, 9)
         footer_at = self.size - _FOOTER_LEN
         if summary_start == 0:
             return False  # closed, but without a summary: scan
@@ -518,7 +522,7 @@ class BagReader:
             return self._chunk_damage(at, "fails its CRC", strict)
         return data
 
-    def _chunk_damage(self, at: int, what: str, strict: bool) -> None:
+    def _chunk_damage(self, at: int, what: str, strict: bool) -> bytes | None:
         msg = f"{self.path}: the chunk at byte {at} {what}"
         if strict:
             raise BagFormatError(msg + f"; run: ins recover {self.path} -o FIXED.mcap")

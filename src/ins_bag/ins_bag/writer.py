@@ -185,8 +185,6 @@ class BagWriter:
         if split_size_bytes < 0 or split_duration_s < 0:
             raise BagWriteError("split size and duration must be >= 0")
         self._base = Path(path)
-        if self._base.suffix != ".mcap":
-            self._base = self._base.with_name(self._base.name + ".mcap")
         self.compression = compression
         self._chunk_size = int(chunk_size)
         self._flush_period_s = float(flush_period_s)
@@ -370,7 +368,8 @@ class BagWriter:
     def _next_path(self) -> Path:
         if not (self._split_size or self._split_duration_ns):
             return self._base
-        return self._base.with_name(f"{self._base.stem}_{len(self._files)}.mcap")
+        return self._base.with_name(
+            f"{self._base.stem}_{len(self._files)}{self._base.suffix or '.mcap'}")
 
     def _open_next(self) -> None:
         path = self._next_path()

@@ -27,6 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "play": ("ins_bag.player", "play a bag back onto the graph with its original timing"),
     "info": ("ins_bag.info", "topics, types, counts, rates, duration of a bag"),
     "recover": ("ins_bag.recover", "rewrite a bag cut short as a clean, indexed file"),
+    "replay": ("ins_nav_core.replay", "run the navigation offline over a bag, write its outputs"),
 }
 
 

@@ -1,0 +1,113 @@
+"""``ins info BAG.mcap``: topics, types, counts, rates, duration, compression (pure; no rclpy).
+
+Works on bags cut short (killed recorder, power loss): the figures then come from a scan of the
+readable part and the report says that the file was not closed and how much is unreadable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+from dataclasses import asdict, dataclass
+
+from ins_bag.reader import BagReader
+
+__all__ = ["BagInfo", "TopicSummary", "add_arguments", "bag_info", "format_info", "run"]
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    topic: str
+    msgtype: str
+    count: int
+    rate_hz: float
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    path: str
+    size_bytes: int
+    profile: str
+    library: str
+    indexed: bool
+    closed_properly: bool
+    problems: list[str]
+    compression: list[str]
+    start_ns: int | None
+    end_ns: int | None
+    duration_s: float
+    messages: int
+    topics: list[TopicSummary]
+    metadata: list[str]
+
+
+def bag_info(path: str | os.PathLike[str]) -> BagInfo:
+    with BagReader(path) as r:
+        counts = r.message_counts()
+        types = r.topic_types()
+        span = r.time_range_ns()
+        duration = (span[1] - span[0]) / 1e9 if span else 0.0
+        topics = [
+            TopicSummary(t, types.get(t, ""), n,
+                         (n - 1) / duration if duration > 0 and n > 1 else 0.0)
+            for t, n in sorted(counts.items())
+        ]
+        return BagInfo(
+            path=str(path), size_bytes=r.size, profile=r.profile, library=r.library,
+            indexed=r.indexed, closed_properly=r.closed_properly, problems=list(r.problems),
+            compression=r.compressions(), start_ns=span[0] if span else None,
+            end_ns=span[1] if span else None, duration_s=duration,
+            messages=sum(counts.values()), topics=topics, metadata=sorted(r.metadata),
+        )
+
+
+def _stamp(t_ns: int | None) -> str:
+    if t_ns is None:
+        return "-"
+    dt = _dt.datetime.fromtimestamp(t_ns / 1e9, tz=_dt.UTC)
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    return f"{dt.isoformat(timespec='milliseconds')} ({sec}.{nsec:09d})"
+
+
+def format_info(info: BagInfo) -> str:
+    if info.indexed:
+        state = "closed properly (indexed)"
+    elif info.closed_properly:
+        state = "closed, without index (scanned)"
+    else:
+        state = ("NOT CLOSED: the recording was cut short (crashed or killed); figures from a "
+                 f"scan; recover it with: ins recover {info.path} -o FIXED.mcap")
+    lines = [
+        f"Files:        {info.path}",
+        f"Bag size:     {info.size_bytes / 1e6:.3f} MB",
+        f"Storage:      mcap (profile {info.profile or '?'}, written by {info.library or '?'})",
+        f"State:        {state}",
+        f"Compression:  {', '.join(info.compression) or '-'}",
+        f"Duration:     {info.duration_s:.3f} s",
+        f"Start:        {_stamp(info.start_ns)}",
+        f"End:          {_stamp(info.end_ns)}",
+        f"Messages:     {info.messages}",
+        f"Metadata:     {', '.join(info.metadata) or '-'}",
+        "Topics:",
+    ]
+    w = max((len(t.topic) for t in info.topics), default=5)
+    tw = max((len(t.msgtype) for t in info.topics), default=4)
+    for t in info.topics:
+        lines.append(f"  {t.topic:<{w}}  {t.msgtype:<{tw}}  {t.count:>9} msgs  "
+                     f"{t.rate_hz:9.2f} Hz")
+    for p in info.problems:
+        lines.append(f"Problem:      {p}")
+    return "\n".join(lines)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", help="an .mcap file")
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    info = bag_info(args.bag)
+    print(json.dumps(asdict(info), indent=2) if args.json else format_info(info))
+    return 0

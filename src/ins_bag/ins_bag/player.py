@@ -1,0 +1,247 @@
+"""``ins play BAG.mcap``: publish a bag onto the graph with its original timing (rclpy).
+
+Timing: message *i* is published at wall time ``t0 + (log_time_i − log_time_first) / rate``
+(``--rate``), where ``t0`` is the start (after ``--delay``). A pacing thread sleeps until about a
+millisecond before each deadline and then waits actively, so the spacing follows the recording to
+well under a millisecond (see ``bench/bench_bag.py``); the executor keeps spinning in the main
+thread. Bytes are published as recorded (raw CDR): header stamps are never rewritten.
+
+Options: ``--topics`` (selection; default all), ``--start-offset S`` (skip the first S seconds of
+the bag), ``--loop`` (start over at the end: stamps and ``/clock`` jump back, which the strapdown
+node treats as a reset), ``--clock`` (publish ``rosgraph_msgs/Clock`` on ``/clock`` at
+``--clock-rate`` Hz with the bag's log time, so nodes can run with ``use_sim_time``; one clock
+message is also sent right before the first message of each pass).
+
+QoS: each topic is offered with the reliability and durability the recorded publishers offered
+(``offered_qos_profiles``), KEEP_LAST with the larger of the recorded depth and 1000.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ins_bag.reader import BagReader
+from ins_bag.rosmsg import message_class
+from ins_common.errors import ConfigError
+
+__all__ = ["PlayOptions", "PlayerNode", "add_arguments", "run"]
+
+
+@dataclass
+class PlayOptions:
+    bag: str
+    rate: float = 1.0
+    loop: bool = False
+    start_offset_s: float = 0.0
+    topics: list[str] = field(default_factory=list)
+    clock: bool = False
+    clock_rate_hz: float = 100.0
+    delay_s: float = 0.0
+
+
+@dataclass
+class PlayStats:
+    published: int = 0
+    passes: int = 0
+    lateness_ns: collections.deque[int] = field(
+        default_factory=lambda: collections.deque(maxlen=200_000))
+
+
+class PlayerNode(Node):
+    """Publishes the messages of a bag; :meth:`start` runs the pacing thread."""
+
+    def __init__(self, opts: PlayOptions, **kwargs: Any) -> None:
+        super().__init__("ins_player", **kwargs)
+        self.opts = opts
+        self.reader = BagReader(opts.bag)
+        for p in self.reader.problems:
+            self.get_logger().warning(f"{opts.bag}: {p}")
+        types = self.reader.topic_types()
+        wanted = None
+        if opts.topics:
+            wanted = {t if t.startswith("/") else "/" + t for t in opts.topics}
+            missing = sorted(wanted - {t if t.startswith("/") else "/" + t for t in types})
+            if missing:
+                raise ConfigError(f"{opts.bag} has no topic {', '.join(missing)}")
+        self.topics = sorted(t for t in types if wanted is None or
+                             (t if t.startswith("/") else "/" + t) in wanted)
+        self._pubs: dict[str, Any] = {}
+        for topic in self.topics:
+            cls = message_class(types[topic])
+            offered = self.reader.qos(topic)
+            reliable = not offered or all(q.reliability == "reliable" for q in offered)
+            latched = bool(offered) and all(q.durability == "transient_local" for q in offered)
+            depth = max([1000, *[q.depth for q in offered]])
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=depth,
+                reliability=(ReliabilityPolicy.RELIABLE if reliable
+                             else ReliabilityPolicy.BEST_EFFORT),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                            else DurabilityPolicy.VOLATILE))
+            self._pubs[topic] = self.create_publisher(cls, topic, qos)
+        self._clock_pub: Any = None
+        if opts.clock:
+            from rosgraph_msgs.msg import Clock
+
+            self._clock_cls = Clock
+            self._clock_pub = self.create_publisher(Clock, "/clock", QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=100,
+                reliability=ReliabilityPolicy.RELIABLE))
+        self.stats = PlayStats()
+        self.finished = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._play, name="ins_player", daemon=True)
+        self.error: BaseException | None = None
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+
+    def close(self) -> None:
+        self.stop()
+        self.reader.close()
+
+    def _publish_clock(self, t_ns: int) -> None:
+        msg = self._clock_cls()
+        msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), 1_000_000_000)
+        self._clock_pub.publish(msg)
+
+    def _wait_until(self, deadline_ns: int, bag_t0: int, wall_t0: int) -> bool:
+        """Sleep until ``deadline_ns`` (monotonic), ticking /clock; False when stopped."""
+        period = int(1e9 / self.opts.clock_rate_hz) if self._clock_pub is not None else 0
+        while True:
+            now = time.monotonic_ns()
+            remaining = deadline_ns - now
+            if remaining <= 0:
+                return not self._stop.is_set()
+            if self._stop.is_set():
+                return False
+            if period and remaining > period:
+                # a /clock tick in a long gap
+                self._stop.wait(period / 1e9)
+                now = time.monotonic_ns()
+                self._publish_clock(bag_t0 + int((now - wall_t0) * self.opts.rate))
+                continue
+            if remaining > 2_000_000:
+                self._stop.wait((remaining - 1_000_000) / 1e9)
+            elif remaining > 200_000:
+                time.sleep(0)
+            # else: busy wait for the last 0.2 ms
+
+    def _play(self) -> None:
+        try:
+            self._play_passes()
+        except BaseException as exc:  # reported by run()
+            self.error = exc
+        finally:
+            self.finished.set()
+
+    def _play_passes(self) -> None:
+        span = self.reader.time_range_ns()
+        if span is None:
+            return
+        start = span[0] + int(self.opts.start_offset_s * 1e9)
+        if self.opts.delay_s > 0:
+            self._stop.wait(self.opts.delay_s)
+        clock_period = int(1e9 / self.opts.clock_rate_hz) if self._clock_pub is not None else 0
+        while not self._stop.is_set():
+            self.stats.passes += 1
+            bag_t0: int | None = None
+            wall_t0 = time.monotonic_ns()
+            last_clock = -(2**62)
+            for m in self.reader.messages(self.topics, start_ns=start):
+                if bag_t0 is None:
+                    bag_t0 = m.log_time_ns
+                    wall_t0 = time.monotonic_ns()
+                deadline = wall_t0 + int((m.log_time_ns - bag_t0) / self.opts.rate)
+                if not self._wait_until(deadline, bag_t0, wall_t0):
+                    return
+                if clock_period and m.log_time_ns - last_clock >= clock_period:
+                    self._publish_clock(m.log_time_ns)
+                    last_clock = m.log_time_ns
+                self._pubs[m.topic].publish(m.data)
+                self.stats.lateness_ns.append(time.monotonic_ns() - deadline)
+                self.stats.published += 1
+            if not self.opts.loop or bag_t0 is None:
+                return
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", help="the .mcap file to play")
+    parser.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1.0)")
+    parser.add_argument("--loop", action="store_true", help="start over at the end")
+    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                        help="skip the first S seconds of the bag")
+    parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC",
+                        help="play only these topics (default: all)")
+    parser.add_argument("--clock", action="store_true",
+                        help="publish /clock with the bag time (for use_sim_time)")
+    parser.add_argument("--clock-rate", type=float, default=100.0, metavar="HZ",
+                        help="/clock rate with --clock (default 100)")
+    parser.add_argument("--delay", type=float, default=0.5, metavar="S",
+                        help="wait this long after start so subscribers connect (default 0.5)")
+
+
+def _options(args: argparse.Namespace) -> PlayOptions:
+    if not args.rate > 0:
+        raise ConfigError(f"--rate must be > 0, got {args.rate}")
+    if args.start_offset < 0:
+        raise ConfigError(f"--start-offset must be >= 0, got {args.start_offset}")
+    if not args.clock_rate > 0:
+        raise ConfigError(f"--clock-rate must be > 0, got {args.clock_rate}")
+    if args.delay < 0:
+        raise ConfigError(f"--delay must be >= 0, got {args.delay}")
+    return PlayOptions(bag=args.bag, rate=args.rate, loop=args.loop,
+                       start_offset_s=args.start_offset, topics=list(args.topics),
+                       clock=args.clock, clock_rate_hz=args.clock_rate, delay_s=args.delay)
+
+
+def run(args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.context import Context
+
+    opts = _options(args)
+    BagReader(opts.bag).close()  # a bad bag fails here, before ROS starts
+    context = Context()
+    rclpy.init(args=["ins_play"], context=context)
+    node: PlayerNode | None = None
+    try:
+        node = PlayerNode(opts, context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        node.start()
+        try:
+            while context.ok() and not node.finished.is_set():
+                executor.spin_once(timeout_sec=0.05)
+            # let reliable subscribers fetch the last messages
+            end = time.monotonic() + 0.3
+            while context.ok() and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+        if node.error is not None:
+            raise node.error
+        print(f"ins play: published {node.stats.published} messages "
+              f"({node.stats.passes} pass(es))", file=sys.stderr)
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        context.try_shutdown()
+    return 0
