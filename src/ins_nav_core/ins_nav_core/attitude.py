@@ -196,6 +196,12 @@ def quat_to_matrix_array(q: Array) -> Array:
 
 
 def rotation_angle_between(a: Array, b: Array) -> Array:
-    """Angle (rad) of the rotation between quaternion arrays ``a`` and ``b`` (N, 4)."""
-    d = np.abs(np.sum(a * b, axis=1))
-    return np.asarray(2.0 * np.arccos(np.clip(d, 0.0, 1.0)), dtype=np.float64)
+    """Angle (rad) of the rotation between quaternion arrays ``a`` and ``b`` (N, 4).
+
+    Uses ``2·atan2(‖vec(a⁻¹⊗b)‖, |w(a⁻¹⊗b)|)``, accurate for tiny angles (unlike arccos).
+    """
+    aw, av = a[:, 0], -a[:, 1:]
+    bw, bv = b[:, 0], b[:, 1:]
+    w = aw * bw - np.sum(av * bv, axis=1)
+    v = aw[:, None] * bv + bw[:, None] * av + np.cross(av, bv)
+    return np.asarray(2.0 * np.arctan2(np.linalg.norm(v, axis=1), np.abs(w)), dtype=np.float64)

@@ -149,6 +149,11 @@ class NavCounters:
 class NavCore:
     """Streaming strapdown navigation: feed samples in stamp order, get a solution per sample."""
 
+    _p: list[float]
+    _v: list[float]
+    _accel_bias: tuple[float, float, float]
+    _rate_bias: tuple[float, float, float]
+
     def __init__(self, config: NavConfig, compensation: CompensationModel | None = None) -> None:
         self.config = config
         self.psi0 = math.radians(config.initial_heading_deg)

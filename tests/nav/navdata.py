@@ -1,0 +1,128 @@
+"""Data for the navigation tests and benchmarks: perfect IMUs from truth trajectories, the
+simulated board (ins_daq_driver.sim_source) offline, and running the core over arrays."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ins_common.config import load_node_params
+from ins_nav_core.compensation import CompensationModel, load_compensation
+from ins_nav_core.core import NavConfig, NavCore, NavOutput
+from ins_sim.trajectory import Trajectory, TruthState, make_trajectory
+
+Array = NDArray[np.float64]
+REPO = Path(__file__).resolve().parents[2]
+NODE_YAML = REPO / "config" / "strapdown_node.yaml"
+COMP_YAML = REPO / "config" / "compensation_eth2000.yaml"
+BOARD_YAML = REPO / "config" / "board_eth2000.yaml"
+
+
+def default_params(**overrides: Any) -> dict[str, Any]:
+    p = dict(load_node_params(NODE_YAML))
+    p.update(overrides)
+    return p
+
+
+def make_config(**overrides: Any) -> NavConfig:
+    return NavConfig.from_params(default_params(**overrides))
+
+
+def compensation() -> CompensationModel:
+    return load_compensation(COMP_YAML)
+
+
+@dataclass
+class ImuData:
+    t_ns: NDArray[np.int64]
+    accel: Array  # (N, 3) imu_link m/s²
+    rate: Array  # (N, 3) rad/s
+    temp_c: Array | None = None  # (N,)
+    truth: TruthState | None = None
+
+
+def perfect_imu(traj: Trajectory, duration_s: float, rate_hz: float = 300.0) -> ImuData:
+    n = round(duration_s * rate_hz)
+    t = np.arange(n) / rate_hz
+    s = traj.sample(t)
+    t_ns = np.round(t * 1e9).astype(np.int64)
+    return ImuData(t_ns, s.specific_force_b_m_s2.copy(), s.rate_b_rad_s.copy(), None, s)
+
+
+def sim_board_imu(
+    scenario: str, duration_s: float, rate_hz: float = 300.0, seed: int = 0,
+    temperature: Any = None, preroll_s: float = 0.0, **traj_opts: Any,
+) -> ImuData:
+    """The simulated board (quantised, with the paper's sensor errors) offline."""
+    from ins_daq_driver.board import load_board
+    from ins_daq_driver.sim_source import SimBoard
+
+    board = load_board(BOARD_YAML)
+    traj = make_trajectory(scenario, **traj_opts)
+    pre = preroll_s
+
+    def truth(t: Array) -> TruthState:
+        return traj.sample(np.maximum(t - pre, 0.0))
+
+    sim = SimBoard(board, truth, rate_hz, seed, temperature=temperature)
+    n_pre = round(pre * rate_hz)
+    while n_pre > 0:
+        k = min(n_pre, 60_000)
+        sim.generate(k)
+        n_pre -= k
+    n = round(duration_s * rate_hz)
+    _t, volts = sim.generate(n)
+    accel, rate, temp = board.volts_to_imu(volts)
+    t = np.arange(n) / rate_hz
+    t_ns = np.round(t * 1e9).astype(np.int64)
+    return ImuData(t_ns, accel, rate, temp, traj.sample(t))
+
+
+def run_core(
+    core: NavCore, data: ImuData, temp_every: int = 30
+) -> tuple[list[int], list[NavOutput]]:
+    """Feed ``data`` in order (a temperature sample every ``temp_every`` IMU samples)."""
+    idx: list[int] = []
+    outs: list[NavOutput] = []
+    a = data.accel.tolist()
+    w = data.rate.tolist()
+    t = data.t_ns.tolist()
+    temp = data.temp_c.tolist() if data.temp_c is not None else None
+    for i in range(len(t)):
+        if temp is not None and i % temp_every == 0:
+            core.add_temperature(t[i], temp[i])
+        ai, wi = a[i], w[i]
+        o = core.add_imu(t[i], ai[0], ai[1], ai[2], wi[0], wi[1], wi[2])
+        if o is not None:
+            idx.append(i)
+            outs.append(o)
+    return idx, outs
+
+
+def arrays(outs: list[NavOutput]) -> dict[str, Array]:
+    return {
+        "t_s": np.array([o.t_ns for o in outs]) * 1e-9,
+        "pos": np.array([o.pos_n_m for o in outs]),
+        "vel": np.array([o.vel_n_m_s for o in outs]),
+        "quat": np.array([o.quat_nb for o in outs]),
+        "euler": np.array([o.euler_rad for o in outs]),
+    }
+
+
+def tilt_deg(euler: Array) -> Array:
+    """Angle of the body z axis from the vertical, degrees (bank and pitch combined)."""
+    a, b = euler[:, 0], euler[:, 1]
+    return np.asarray(np.degrees(np.arccos(np.clip(np.cos(a) * np.cos(b), -1, 1))))
+
+
+def with_cfg(cfg: NavConfig, **changes: Any) -> NavConfig:
+    return replace(cfg, **changes)
+
+
+def deg(x: float) -> float:
+    return math.radians(x)
