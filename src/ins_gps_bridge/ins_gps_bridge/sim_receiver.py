@@ -466,6 +466,14 @@ class SimReceiver:
         """Truth (ENU position, velocity) at simulated time ``t_s``."""
         return self._truth(t_s)
 
+    def write_raw(self, data: bytes) -> None:
+        """Write arbitrary bytes to the line now, in one piece (fault injection: garbage, bad
+        sentences). Returns without writing when unplugged."""
+        with self._lock:
+            if self._master is not None:
+                with contextlib.suppress(OSError):
+                    self.bytes_written += os.write(self._master, data)
+
     def _write(self, data: bytes) -> None:
         lo, hi = self._chunk
         i = 0

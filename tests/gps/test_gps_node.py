@@ -1,0 +1,232 @@
+"""gps_node against the simulated receiver on a pty, read through pyserial: in-process (ros
+fixture) and one multi-process run of the installed executable (procs fixture)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from harness import ProcessManager, RosHarness
+from ins_common.errors import ConfigError
+from ins_gps_bridge.sim_receiver import CircleTruth, SimReceiver, SimReceiverConfig
+from ins_sim.geodesy import geodetic_to_enu
+
+S = 1_000_000_000
+TRUTH = CircleTruth(radius_m=30.0, speed_m_s=3.0)
+
+
+@pytest.fixture
+def receiver(tmp_path: Path) -> Iterator[tuple[SimReceiver, str]]:
+    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=5.0, style="ublox_m8", seed=7,
+                                              no_fix_periods=((2.0, 3.0),)))
+    try:
+        port = rx.open_pty(tmp_path / "ttyGPS")
+        rx.start()
+        yield rx, port
+    finally:
+        rx.close()
+
+
+class Probe:
+    """Subscribes to every output of the node."""
+
+    def __init__(self, ros: RosHarness) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import TwistWithCovarianceStamped
+        from sensor_msgs.msg import NavSatFix, TimeReference
+
+        from ins_common.ros.qos import reliable
+
+        self.fix: list[Any] = []
+        self.vel: list[Any] = []
+        self.time: list[Any] = []
+        self.diag: list[Any] = []
+        n = ros.node("gps_probe")
+        q = reliable(50)
+        n.create_subscription(NavSatFix, "gps/fix", self.fix.append, q)
+        n.create_subscription(TwistWithCovarianceStamped, "gps/vel", self.vel.append, q)
+        n.create_subscription(TimeReference, "gps/time_reference", self.time.append, q)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, q)
+
+    def last_diag(self) -> dict[str, str]:
+        st = self.diag[-1].status[0]
+        return {"_message": st.message, "_level": str(st.level[0] if isinstance(
+            st.level, bytes) else st.level), **{kv.key: kv.value for kv in st.values}}
+
+
+def make_node(ros: RosHarness, **params: Any) -> Any:
+    from rclpy.parameter import Parameter
+
+    from ins_gps_bridge.gps_node import GpsNode
+
+    overrides = [Parameter(k, value=v) for k, v in params.items()]
+    return ros.add(GpsNode(context=ros.context, parameter_overrides=overrides))
+
+
+def test_node_publishes_fixes_matching_truth(ros: RosHarness,
+                                             receiver: tuple[SimReceiver, str]) -> None:
+    rx, port = receiver
+    probe = Probe(ros)
+    make_node(ros, port=port, diagnostics_period_s=0.2, frame_id="gps_antenna")
+    assert ros.spin_until(lambda: len(probe.time) >= 20, timeout_s=15.0)
+    cfg = rx.config
+    start_ns = int(cfg.start_utc.timestamp() * S)
+    fixes = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in probe.fix}
+    vels = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in probe.vel}
+    checked = no_fix = 0
+    fractions = set()
+    for tr in probe.time:
+        key = (tr.header.stamp.sec, tr.header.stamp.nanosec)
+        fix = fixes[key]  # one fix and one time reference per epoch, same stamp
+        assert fix.header.frame_id == "gps_antenna"
+        t_utc_ns = tr.time_ref.sec * S + tr.time_ref.nanosec
+        fractions.add(tr.time_ref.nanosec)
+        t = (t_utc_ns - start_ns) / S  # simulated time of this epoch, from the receiver
+        assert abs(t * cfg.rate_hz - round(t * cfg.rate_hz)) < 1e-6
+        if 2.0 <= t < 3.0:
+            assert fix.status.status == -1
+            assert math.isnan(fix.latitude) and math.isnan(fix.altitude)
+            assert key not in vels
+            no_fix += 1
+            continue
+        assert fix.status.status == 0 and fix.status.service == 3  # GPS + GLONASS
+        assert fix.position_covariance_type == 2  # GST: DIAGONAL_KNOWN
+        enu = geodetic_to_enu(fix.latitude, fix.longitude, fix.altitude, cfg.origin_llh)
+        pos, vel = TRUTH(t)
+        assert np.hypot(enu[0] - pos[0], enu[1] - pos[1]) < 5 * cfg.horizontal_sigma_m
+        assert abs(enu[2] - pos[2]) < 5 * cfg.vertical_sigma_m
+        v = vels[key].twist.twist.linear
+        assert np.hypot(v.x - vel[0], v.y - vel[1]) < 0.4
+        checked += 1
+    assert checked >= 10 and no_fix >= 3
+    assert fractions == {0, 200_000_000, 400_000_000, 600_000_000, 800_000_000}
+    # Receive stamps are recent ROS time, not the receiver's year 2000.
+    assert abs(probe.fix[-1].header.stamp.sec - time.time()) < 30
+    d = probe.last_diag()
+    assert d["connected"] == "True" and int(d["fixes"]) >= 10
+    assert int(d["checksum_errors"]) == 0
+
+
+def test_node_survives_unplug_and_replug(ros: RosHarness,
+                                         receiver: tuple[SimReceiver, str]) -> None:
+    rx, port = receiver
+    probe = Probe(ros)
+    node = make_node(ros, port=port, reconnect_min_s=0.1, reconnect_max_s=0.4,
+                     diagnostics_period_s=0.2)
+    assert ros.spin_until(lambda: len(probe.fix) >= 3, timeout_s=10.0)
+    rx.unplug()
+    assert ros.spin_until(lambda: bool(probe.diag) and probe.last_diag()["connected"] == "False",
+                          timeout_s=5.0)
+    d = probe.last_diag()
+    assert d["_level"] == "2" and "not open" in d["_message"]  # ERROR, with the reason
+    ros.spin_for(0.6)
+    n = len(probe.fix)
+    ros.spin_for(0.6)
+    assert len(probe.fix) <= n + 1  # nothing new while unplugged (one epoch may close late)
+    # The node keeps spinning: its parameters answer.
+    assert node.get_parameter("port").value == port
+    rx.replug()
+    n = len(probe.fix)
+    assert ros.spin_until(lambda: len(probe.fix) >= n + 5, timeout_s=10.0)
+    assert ros.spin_until(lambda: probe.last_diag()["connected"] == "True", timeout_s=3.0)
+    d = probe.last_diag()
+    assert d["connects"] == "2" and d["disconnects"] == "1"
+
+
+def test_node_counts_bad_input_and_keeps_good_sentences(
+        ros: RosHarness, receiver: tuple[SimReceiver, str]) -> None:
+    rx, port = receiver
+    probe = Probe(ros)
+    make_node(ros, port=port, diagnostics_period_s=0.2)
+    assert ros.spin_until(lambda: len(probe.fix) >= 2, timeout_s=10.0)
+    rx.write_raw(b"\xb5\x62\x01\x07\x00\x01\x02\x03\x90\x91"  # UBX-ish binary
+                 b"$GPGGA,123519.00,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*00\r\n"
+                 b"$GPGGA,1235$GPXYZ,1,2,3*50\r\n" + b"$GPTXT," + b"A" * 200 + b"\r\n"
+                 + "$GPGGA,\u00e9\r\n".encode())
+    n = len(probe.fix)
+
+    def counted() -> bool:
+        if not probe.diag:
+            return False
+        d = probe.last_diag()
+        return all(int(d[k]) >= 1 for k in ("checksum_errors", "unknown_types", "truncated",
+                                            "overlong", "non_ascii", "garbage_bytes"))
+
+    assert ros.spin_until(counted, timeout_s=5.0), probe.last_diag()
+    assert ros.spin_until(lambda: len(probe.fix) >= n + 3, timeout_s=5.0)
+
+
+@pytest.mark.parametrize(("params", "fragment"), [
+    ({"baud": 5000}, "'baud' = 5000 is not one of"),
+    ({"baud": 1234}, "baud out of range"),
+    ({"port": " "}, "'port' is empty"),
+    ({"reconnect_min_s": 2.0, "reconnect_max_s": 1.0}, "reconnect_max_s"),
+    ({"uere_m": -1.0}, "uere_m"),
+])
+def test_bad_parameters_stop_the_node_with_one_line(ros: RosHarness, params: dict[str, Any],
+                                                    fragment: str) -> None:
+    with pytest.raises(ConfigError) as ei:
+        make_node(ros, **params)
+    assert fragment in str(ei.value) and "\n" not in str(ei.value)
+
+
+def test_config_file_documents_every_parameter() -> None:
+    from ins_common.config import load_node_params
+    from ins_gps_bridge.gps_node import PARAMS
+
+    path = Path(__file__).resolve().parents[2] / "config" / "gps_node.yaml"
+    params = load_node_params(path)
+    assert set(params) == {p.name for p in PARAMS}
+    lines = path.read_text().splitlines()
+    for name in params:
+        i = next(i for i, ln in enumerate(lines) if ln.strip().startswith(f"{name}:"))
+        j = i - 1
+        while not lines[j].strip().startswith("#") and lines[j].startswith("    "):
+            j -= 1  # several keys may share one comment block
+        assert lines[j].strip().startswith("#"), f"{name} has no comment"
+    assert params["baud"] == 9600 and params["frame_id"] == "gps"
+
+
+def test_pure_modules_do_not_import_rclpy() -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys; import ins_gps_bridge.nmea, ins_gps_bridge.serial_source, "
+            "ins_gps_bridge.sim_receiver, ins_sim.geodesy; "
+            "sys.exit(1 if any(m.split('.')[0] == 'rclpy' for m in sys.modules) else 0)")
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
+@pytest.mark.integration
+def test_gps_node_executable_reads_a_port_that_appears_later(
+        procs: ProcessManager, ros: RosHarness, tmp_path: Path) -> None:
+    """The installed executable starts without its port, keeps running, picks the receiver up
+    when it appears, publishes fixes, and exits cleanly on SIGINT."""
+    link = tmp_path / "ttyGPS"
+    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=5.0, style="ublox_f9",
+                                              start_utc=datetime(2026, 12, 12, 12, tzinfo=UTC)))
+    try:
+        proc = procs.start("ins_gps_bridge", "gps_node", [
+            "--ros-args", "-p", f"port:={link}", "-p", "baud:=38400",
+            "-p", "reconnect_min_s:=0.1", "-p", "reconnect_max_s:=0.5"])
+        probe = Probe(ros)
+        assert ros.spin_until(lambda: bool(probe.diag), timeout_s=15.0), proc.output()
+        assert probe.last_diag()["connected"] == "False" and proc.running()
+        rx.open_pty(link)
+        rx.start()
+        assert ros.spin_until(lambda: len(probe.fix) >= 5, timeout_s=10.0), proc.output()
+        assert probe.fix[-1].status.service == 15
+        assert probe.time[-1].time_ref.sec >= int(datetime(2026, 12, 12, 12, tzinfo=UTC)
+                                                  .timestamp())
+        assert procs.stop(proc) == 0
+        out = proc.log_path.read_text(errors="replace")  # output() cannot flush a closed log
+        assert "cannot open serial port" in out and "open at 38400 baud" in out
+    finally:
+        rx.close()
