@@ -80,8 +80,9 @@ channels:
 #                            ticks per (°C/s) (ENC03: of similar size to the static part)
 #   thermal_tau_s            lag of the sensor's temperature behind the board air, s (> 0)
 # Noise figures for the gyros are assumptions (no data sheet figure; the paper reports a
-# resolution of about 0.1 °/s for the ENV05): kept below 1 LSB, as the paper's quantisation-limited
-# start-up averaging implies (DESIGN.md §3).
+# resolution of about 0.1 °/s for the ENV05): kept well below 1 LSB (≈0.04 and 0.08 LSB rms after
+# the filters), as the paper's quantisation-limited start-up averaging implies (DESIGN.md §3: a
+# zero offset wrong by up to half an ADC step reproduces its unregulated drift).
 sensors:
   adxl210:
     full_scale: 10.0
@@ -99,7 +100,7 @@ sensors:
     thermal_tau_s: 30.0
   enc03:
     full_scale: 300.0
-    noise_density: 0.003
+    noise_density: 0.001
     turn_on_bias_sigma: 2.0
     bias_instability_sigma: 0.02
     bias_instability_tau_s: 100.0
@@ -113,7 +114,7 @@ sensors:
     thermal_tau_s: 30.0
   env05:
     full_scale: 80.0
-    noise_density: 0.002
+    noise_density: 0.0007
     turn_on_bias_sigma: 0.5
     bias_instability_sigma: 0.005
     bias_instability_tau_s: 300.0
