@@ -5,6 +5,7 @@ the sequence number) plus Temperature at 100 Hz; ``ins record`` runs as a separa
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import time
@@ -13,12 +14,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+from bagdata import imu, temperature
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import Imu, Temperature
 
-from bagdata import imu, temperature
 from harness import ProcessManager, RosHarness
 from ins_bag.info import bag_info, format_info
 from ins_bag.reader import BagReader
@@ -150,11 +151,11 @@ def test_kill9_at_2khz_loses_at_most_about_one_second(procs: ProcessManager, ros
 @pytest.mark.timeout(90)
 def test_play_timing_rate_topics_and_clock(procs: ProcessManager, ros: RosHarness,
                                            tmp_path: Path) -> None:
+    from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
 
     from ins_bag.qos import OfferedQos
     from ins_bag.writer import BagWriter
-    from rclpy.serialization import serialize_message
 
     bag = tmp_path / "play.mcap"
     t0 = 1_700_000_000_000_000_000
@@ -192,4 +193,4 @@ def test_play_timing_rate_topics_and_clock(procs: ProcessManager, ros: RosHarnes
     span_s = (wall[-1] - wall[0]) / 1e9
     assert span_s == pytest.approx(599 * 3_333_333 / 1e9 / 2.0, rel=0.05)  # --rate 2
     assert clocks and clocks[0] >= t0 and max(clocks) <= t0 + 600 * 3_333_333
-    assert all(b >= a for a, b in zip(clocks, clocks[1:], strict=False))
+    assert all(b >= a for a, b in itertools.pairwise(clocks))
