@@ -82,7 +82,19 @@ class AlignmentWindow:
             ss[i] += d * d
         self.n += 1
         self.t_last_ns = t_ns
+        if self.n % 32 == 0 and self._moved():
+            return True  # refuse early: no point in waiting for the end of the window
         return self.elapsed_s >= self.config.duration_s and self.n >= self.config.min_samples
+
+    def _std(self) -> list[float]:
+        n = self.n
+        return [math.sqrt(max(0.0, self._ss[i] / n - (self._s[i] / n) ** 2)) for i in range(6)]
+
+    def _moved(self) -> bool:
+        cfg = self.config
+        std = self._std()
+        return any(std[i] > cfg.max_accel_stddev_m_s2 for i in range(3)) or any(
+            std[i] > cfg.max_rate_stddev_rad_s for i in range(3, 6))
 
     @property
     def elapsed_s(self) -> float:
@@ -94,17 +106,19 @@ class AlignmentWindow:
         if n < cfg.min_samples:
             return AlignmentResult(False, f"only {n} samples in the initialisation window")
         mean = [self._ref[i] + self._s[i] / n for i in range(6)]
-        std = [math.sqrt(max(0.0, self._ss[i] / n - (self._s[i] / n) ** 2)) for i in range(6)]
+        std = self._std()
+        moved = []
         for i in range(6):
             limit = cfg.max_accel_stddev_m_s2 if i < 3 else cfg.max_rate_stddev_rad_s
             if std[i] > limit:
                 unit = "m/s²" if i < 3 else "rad/s"
-                return AlignmentResult(
-                    False,
-                    f"the board moved during initialisation: {_SENSOR_NAMES[i]} "
-                    f"({CHANNELS[i]}) standard deviation {std[i]:.4g} {unit} > {limit:.4g}",
-                    stddev=tuple(std), samples=n,
-                )
+                moved.append(f"{_SENSOR_NAMES[i]} ({CHANNELS[i]}) standard deviation "
+                             f"{std[i]:.4g} {unit} > {limit:.4g}")
+        if moved:
+            return AlignmentResult(
+                False, "the board moved during initialisation: " + "; ".join(moved),
+                stddev=tuple(std), samples=n,
+            )
         for i in range(3, 6):
             if abs(mean[i]) > cfg.max_rate_mean_rad_s:
                 return AlignmentResult(
