@@ -46,7 +46,7 @@ class ManagedProcess:
         return self.popen.pid
 
     def output(self) -> str:
-        if self._log is not None:
+        if self._log is not None and not self._log.closed:
             self._log.flush()
         return self.log_path.read_text(errors="replace")
 
