@@ -31,9 +31,10 @@
     # Longest accepted sentence, characters, [82, 1024]; longer lines are dropped and counted
     # (NMEA 0183 allows 82 including CR/LF; some receivers send longer proprietary lines).
     max_line_length: 120
-    # Reconnect backoff after the port failed or vanished, s: starts at reconnect_min_s,
-    # doubles on every failed attempt, at most reconnect_max_s. Ranges [0.05, 60].
+    # First reconnect delay after the port failed or vanished, s, [0.05, 60]; the delay
+    # doubles on every failed attempt up to reconnect_max_s and resets after a good open.
     reconnect_min_s: 0.5
+    # Longest reconnect delay, s, [0.05, 60], not below reconnect_min_s.
     reconnect_max_s: 8.0
     # No bytes for this long while connected is reported (WARN on /diagnostics), s, [0.5, 600].
     data_timeout_s: 3.0

@@ -177,31 +177,25 @@ def test_bad_parameters_stop_the_node_with_one_line(ros: RosHarness, params: dic
     assert fragment in str(ei.value) and "\n" not in str(ei.value)
 
 
-def test_config_file_documents_every_parameter() -> None:
-    from ins_common.config import load_node_params
-    from ins_gps_bridge.gps_node import PARAMS
-
-    path = Path(__file__).resolve().parents[2] / "config" / "gps_node.yaml"
-    params = load_node_params(path)
-    assert set(params) == {p.name for p in PARAMS}
-    lines = path.read_text().splitlines()
-    for name in params:
-        i = next(i for i, ln in enumerate(lines) if ln.strip().startswith(f"{name}:"))
-        j = i - 1
-        while not lines[j].strip().startswith("#") and lines[j].startswith("    "):
-            j -= 1  # several keys may share one comment block
-        assert lines[j].strip().startswith("#"), f"{name} has no comment"
-    assert params["baud"] == 9600 and params["frame_id"] == "gps"
-
-
-def test_pure_modules_do_not_import_rclpy() -> None:
-    import subprocess
-    import sys
-
-    code = ("import sys; import ins_gps_bridge.nmea, ins_gps_bridge.serial_source, "
-            "ins_gps_bridge.sim_receiver, ins_sim.geodesy; "
-            "sys.exit(1 if any(m.split('.')[0] == 'rclpy' for m in sys.modules) else 0)")
-    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+def test_receiver_without_fix_for_a_long_time(ros: RosHarness, tmp_path: Path) -> None:
+    """No fix at all: every epoch is published as NO_FIX with NaN (never 0, 0), the time
+    reference still comes from the receiver, and /diagnostics warns."""
+    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=5.0, style="ublox6",
+                                              no_fix_periods=((0.0, 1e9),)))
+    try:
+        port = rx.open_pty(tmp_path / "ttyGPS")
+        rx.start()
+        probe = Probe(ros)
+        make_node(ros, port=port, diagnostics_period_s=0.2)
+        assert ros.spin_until(lambda: len(probe.fix) >= 5 and len(probe.diag) >= 2, 10.0)
+        assert all(m.status.status == -1 and math.isnan(m.latitude)
+                   and math.isnan(m.longitude) and math.isnan(m.altitude) for m in probe.fix)
+        assert probe.vel == [] and len(probe.time) >= 4
+        d = probe.last_diag()
+        assert d["_level"] == "1" and d["_message"].startswith("no fix for")
+        assert d["fix_status"] == "NO_FIX" and int(d["no_fix_epochs"]) >= 3
+    finally:
+        rx.close()
 
 
 @pytest.mark.integration

@@ -167,3 +167,42 @@ def test_pty_unplug_replug_through_the_serial_reader(tmp_path: Path) -> None:
             src.stop()
         rx.close()
     assert not rx.plugged
+
+
+def test_receiver_follows_an_ins_sim_trajectory_and_its_origin() -> None:
+    from ins_sim.trajectory import make_trajectory
+
+    traj = make_trajectory("drive", rest_s=5.0, origin_llh=(46.5, 7.25, 800.0))
+    cfg = SimReceiverConfig(style="ublox_f9", seed=11, horizontal_sigma_m=1.0,
+                            vertical_sigma_m=2.0)
+    fixes, dec = decode_stream(nmea_stream(traj, 60.0, cfg))
+    assert len(fixes) == 60 and dec.counters.rejected == 0
+    truth = traj.sample(np.arange(60.0))
+    enu = np.stack([geodetic_to_enu(f.lat_deg, f.lon_deg, f.alt_m, traj.origin_llh)
+                    for f in fixes])
+    err_h = np.hypot(*(enu[:, :2] - truth.pos_n_m[:, :2]).T)
+    assert float(np.max(err_h)) < 5 * 1.0 * math.sqrt(2)
+    assert float(np.max(np.abs(enu[:, 2] - truth.pos_n_m[:, 2]))) < 5 * 2.0
+    moved = float(np.max(np.hypot(truth.pos_n_m[:, 0], truth.pos_n_m[:, 1])))
+    assert moved > 50.0  # the drive really goes somewhere: errors are not trivially small
+    vel = np.array([f.vel_enu_m_s for f in fixes])
+    assert float(np.max(np.abs(vel[:, :2] - truth.vel_n_m_s[:, :2]))) < 0.4
+
+
+def test_serial_source_reports_a_path_that_is_not_a_serial_port(tmp_path: Path) -> None:
+    not_a_tty = tmp_path / "plain_file"
+    not_a_tty.write_bytes(b"$GPGGA\r\n")
+    for port in (str(not_a_tty), str(tmp_path / "missing")):
+        src = SerialSource(port, 9600, backoff_min_s=0.05, backoff_max_s=0.1)
+        try:
+            src.start()
+            deadline = time.monotonic() + 3.0
+            while src.status().failed_opens < 3 and time.monotonic() < deadline:
+                time.sleep(0.02)
+            st = src.status()
+            assert not st.connected and st.failed_opens >= 3  # keeps retrying with backoff
+            events = src.take_events()
+            assert len(events) == 1  # one report, not one per retry
+            assert port in events[0] and "\n" not in events[0]
+        finally:
+            src.stop()
