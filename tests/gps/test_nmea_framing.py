@@ -117,7 +117,8 @@ def test_valid_sentences_survive_random_garbage(junks: list[bytes], split_seed: 
     # nothing with a position (a valid GGA/RMC would need a correct checksum).
     good = [f for f in fixes if f.has_fix and f.utc_time_of_day_s is not None
             and 45319.0 <= f.utc_time_of_day_s <= 45322.0]
-    assert sorted(f.utc_time_of_day_s for f in good) == [45319.0, 45320.0, 45321.0, 45322.0]
+    times = sorted(t for f in good if (t := f.utc_time_of_day_s) is not None)
+    assert times == [45319.0, 45320.0, 45321.0, 45322.0]
     assert c.bytes_in == len(data)
     assert c.sentences_ok >= 4
     assert c.sentences == c.sentences_ok + c.rejected
