@@ -206,3 +206,27 @@ def test_serial_source_reports_a_path_that_is_not_a_serial_port(tmp_path: Path) 
             assert port in events[0] and "\n" not in events[0]
         finally:
             src.stop()
+
+
+def test_start_time_aligns_simulated_time(tmp_path: Path) -> None:
+    from ins_gps_bridge.sim_receiver import start_sim_receiver
+
+    cfg = SimReceiverConfig(rate_hz=10.0)
+    rx, port = start_sim_receiver(CircleTruth(), tmp_path / "tty", cfg,
+                                  t0_monotonic=time.monotonic() - 3.0)
+    src = SerialSource(port, 9600, backoff_min_s=0.05, backoff_max_s=0.1)
+    try:
+        src.start()
+        dec = GpsStreamDecoder()
+        fixes: list[GpsFix] = []
+        deadline = time.monotonic() + 5.0
+        while len(fixes) < 3 and time.monotonic() < deadline:
+            for t, data in src.drain():
+                fixes += dec.feed(data, t)
+            time.sleep(0.02)
+        assert len(fixes) >= 3
+        first_t = (fixes[0].utc_t_ns or 0) / S - cfg.start_utc.timestamp()
+        assert first_t >= 3.0  # epochs before "now" were skipped, not written late
+    finally:
+        src.stop()
+        rx.close()

@@ -439,10 +439,14 @@ class SimReceiver:
 
     # -- writer -----------------------------------------------------------------------------
 
-    def start(self) -> None:
+    def start(self, t0_monotonic: float | None = None) -> None:
+        """Start writing. Epoch k (simulated time k / rate_hz) is written at ``t0_monotonic +
+        k / rate_hz`` on ``time.monotonic()`` (default: now), so a caller can align the
+        receiver's simulated time with another simulator's (e.g. the simulated board)."""
         if self._thread is not None:
             raise RuntimeError("already started")
         self._stop.clear()
+        self.t0_monotonic = time.monotonic() if t0_monotonic is None else t0_monotonic
         self._thread = threading.Thread(target=self._run, name="sim-gps", daemon=True)
         self._thread.start()
 
@@ -497,9 +501,11 @@ class SimReceiver:
 
     def _run(self) -> None:
         cfg = self.config
-        t0 = time.monotonic()
-        self.t0_monotonic = t0
-        k = 0
+        t0 = self.t0_monotonic
+        assert t0 is not None
+        # A start time in the past: skip the epochs that are already due (a receiver that was
+        # switched on earlier), keep the simulated time aligned.
+        k = max(0, math.ceil((time.monotonic() - t0) * cfg.rate_hz - 1e-9))
         while True:
             delay = t0 + k / cfg.rate_hz - time.monotonic()
             if self._stop.wait(timeout=max(0.0, delay)):
@@ -516,12 +522,15 @@ class SimReceiver:
 
 
 def start_sim_receiver(truth: Any, link: str | os.PathLike[str] | None = None,
-                       config: SimReceiverConfig | None = None) -> tuple[SimReceiver, str]:
-    """Open a pty, start writing; returns the receiver (call ``close()``) and the port path."""
+                       config: SimReceiverConfig | None = None,
+                       t0_monotonic: float | None = None) -> tuple[SimReceiver, str]:
+    """Open a pty, start writing; returns the receiver (call ``close()``) and the port path.
+
+    ``t0_monotonic``: the ``time.monotonic()`` instant of simulated time 0 (default: now)."""
     rx = SimReceiver(truth, config)
     try:
         path = rx.open_pty(link)
-        rx.start()
+        rx.start(t0_monotonic)
     except BaseException:
         rx.close()
         raise
