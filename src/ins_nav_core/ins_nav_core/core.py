@@ -220,7 +220,7 @@ class NavCore:
             self.counters.rejected_nonfinite += 1
             return None
         t_prev = self._t_prev_ns
-        if t_prev is not None:
+        if t_prev is not None and self.phase is not NavPhase.WAITING:
             if t_ns == t_prev:
                 self.counters.rejected_duplicate += 1
                 return None

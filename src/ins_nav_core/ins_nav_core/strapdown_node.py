@@ -42,6 +42,7 @@ __all__ = [
 
 PACKAGE = "ins_nav_core"
 ODOM_FRAME = "odom"
+_DRAIN_MAX = 500  # samples integrated per executor dispatch at most
 BASE_FRAME = "base_link"
 
 PARAMS: list[Param] = [
@@ -172,10 +173,11 @@ class StrapdownNode(Node):
         self.pub_odom = self.create_publisher(Odometry, "ins/odom", reliable(depth))
         self.pub_imu = self.create_publisher(Imu, "imu/data", reliable(depth))
         self.pub_att = self.create_publisher(Vector3Stamped, "ins/attitude", reliable(depth))
-        self.create_subscription(Imu, "imu/data_raw", self._on_imu, sub_qos,
-                                 callback_group=data_group)
-        self.create_subscription(Temperature, "imu/temperature", self._on_temperature, sub_qos,
-                                 callback_group=data_group)
+        self._imu_sub = self.create_subscription(Imu, "imu/data_raw", self._on_imu, sub_qos,
+                                                 callback_group=data_group)
+        self._temp_sub = self.create_subscription(
+            Temperature, "imu/temperature", self._on_temperature, sub_qos,
+            callback_group=data_group)
         self.create_service(Trigger, "ins/initialize", self._srv_initialize,
                             callback_group=service_group)
         self.create_service(SetBool, "ins/set_righting", self._srv_set_righting,
@@ -191,7 +193,30 @@ class StrapdownNode(Node):
         )
 
     # ------------------------------------------------------------------ data
+    @staticmethod
+    def _take(sub: Any) -> Any:
+        """Take one more waiting message from ``sub`` (None when its queue is empty)."""
+        try:
+            with sub.handle:
+                info = sub.handle.take_message(sub.msg_type, sub.raw)
+        except Exception:  # an API change must not stop the node: no draining then
+            return None
+        return None if info is None else info[0]
+
     def _on_imu(self, msg: Imu) -> None:
+        """Integrate this sample and every sample already waiting (one executor dispatch per
+        batch instead of per sample: the executor's per-callback overhead would otherwise limit
+        the node to a few hundred samples per second). Waiting temperature samples go first."""
+        while (tm := self._take(self._temp_sub)) is not None:
+            self._on_temperature(tm)
+        self._process_imu(msg)
+        for _ in range(_DRAIN_MAX):
+            nxt = self._take(self._imu_sub)
+            if nxt is None:
+                break
+            self._process_imu(nxt)
+
+    def _process_imu(self, msg: Imu) -> None:
         t_ns = stamp_to_ns(msg.header.stamp)
         a, w = msg.linear_acceleration, msg.angular_velocity
         with self._lock:

@@ -1,0 +1,203 @@
+"""strapdown_node in process: the contract's outputs, the services in every state, replay ≡ live.
+
+Each test starts the node in its own rclpy context (localhost discovery and a per-run domain are
+set by tests/conftest.py) and shuts it down, even on failure (the rig's context manager)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from navdata import perfect_imu, sim_board_imu
+from rosnav import node_rig
+
+from ins_sim.trajectory import make_trajectory
+
+pytest.importorskip("rclpy")
+
+G = 9.80665
+
+
+def _static(seconds: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    d = perfect_imu(make_trajectory("static_level"), seconds)
+    rng = np.random.default_rng(seed)
+    return (d.t_ns + 1_000_000_000_000, d.accel + rng.normal(0, 0.03, d.accel.shape),
+            d.rate + rng.normal(0, 0.001, d.rate.shape))
+
+
+def test_node_publishes_the_contract_outputs() -> None:
+    t, a, w = _static(7.0)
+    n_init = int(5.0 * 300)
+    with node_rig(init_duration_s=5.0) as rig:
+        rig.publish(t, a, w)
+        expected = len(t) - n_init - 1
+        assert rig.wait_for(lambda: len(rig.odom) >= expected, 15.0), len(rig.odom)
+        assert rig.wait_for(lambda: len(rig.imu) >= expected and len(rig.att) >= expected, 5.0)
+        time.sleep(0.2)
+        assert len(rig.odom) == expected  # one solution per sample after the window, none lost
+        o = rig.odom[-1]
+        assert o.header.frame_id == "odom" and o.child_frame_id == "base_link"
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rig.odom]
+        assert stamps == [int(x) for x in t[-expected:]]  # stamped with the input stamps
+        assert any(v != 0 for v in o.pose.covariance) and any(v != 0 for v in o.twist.covariance)
+        assert o.pose.covariance[0] > 0 and o.pose.covariance[21] > 0
+        q = o.pose.pose.orientation
+        assert math.isclose(q.x**2 + q.y**2 + q.z**2 + q.w**2, 1.0, rel_tol=1e-9)
+        assert abs(o.pose.pose.position.x) < 1.0 and abs(o.pose.pose.position.y) < 1.0
+        im = rig.imu[-1]
+        assert im.header.frame_id == "imu_link"
+        assert im.orientation_covariance[0] > 0  # orientation is estimated here
+        assert abs(im.linear_acceleration.z - G) < 0.2
+        att = rig.att[-1]
+        assert abs(att.vector.x) < 0.05 and abs(att.vector.y) < 0.05
+
+
+def test_services_in_every_state() -> None:
+    from std_srvs.srv import SetBool, Trigger
+
+    t, a, w = _static(20.0, seed=1)
+    with node_rig(auto_initialize=False, init_duration_s=2.0, data_timeout_s=0.5) as rig:
+        # No data at all: the initialisation answers "data stopped".
+        r = rig.call(Trigger, "ins/initialize", Trigger.Request())
+        assert not r.success and "data stopped" in r.message
+        # With data flowing: success once the 2 s window is done; a second call meanwhile is
+        # refused with "already running".
+        pub = threading.Thread(target=rig.publish, args=(t[:1500], a[:1500], w[:1500]),
+                               kwargs={"realtime": True})
+        pub.start()
+        try:
+            fut = rig.call_async(Trigger, "ins/initialize", Trigger.Request())
+            time.sleep(0.5)
+            r2 = rig.call(Trigger, "ins/initialize", Trigger.Request())
+            assert not r2.success and "already running" in r2.message
+            deadline = time.monotonic() + 10.0
+            while not fut.done() and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert fut.done() and fut.result().success, fut.result()
+            assert rig.wait_for(lambda: len(rig.odom) > 10, 5.0)
+            r = rig.call(SetBool, "ins/set_righting", SetBool.Request(data=False))
+            assert r.success and not rig.nav.core.righting.enabled
+            r = rig.call(SetBool, "ins/set_righting", SetBool.Request(data=True))
+            assert r.success and rig.nav.core.righting.enabled
+            r = rig.call(Trigger, "ins/reset", Trigger.Request())
+            assert r.success
+            n = len(rig.odom)
+            time.sleep(0.5)
+            assert len(rig.odom) <= n + 5  # nothing more after the reset (in-flight only)
+        finally:
+            pub.join()
+        # A moving board: refused, and the answer says which sensor moved.
+        mv = perfect_imu(make_trajectory("gyrating", rest_s=0.0), 4.0)
+        mv_t = mv.t_ns + int(t[1500]) + 10**9
+        pub = threading.Thread(target=rig.publish, args=(mv_t, mv.accel, mv.rate),
+                               kwargs={"realtime": True})
+        pub.start()
+        try:
+            time.sleep(0.2)
+            r = rig.call(Trigger, "ins/initialize", Trigger.Request())
+            assert not r.success and "moved" in r.message, r.message
+        finally:
+            pub.join()
+
+
+def test_bad_parameter_stops_the_node_with_one_line() -> None:
+    from ins_common.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="mechanisation"):
+        with node_rig(mechanisation="matrix"):
+            pass
+
+
+def _write_bag(path: Path, t: np.ndarray, a: np.ndarray, w: np.ndarray, temp: np.ndarray,
+               temp_every: int = 30) -> None:
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Imu, Temperature
+
+    from ins_bag.writer import BagWriter
+    from ins_common.ros.stamps import ns_to_stamp
+
+    with BagWriter(path, compression="none", fsync=False) as bag:
+        bag.add_channel("/imu/data_raw", "sensor_msgs/msg/Imu")
+        bag.add_channel("/imu/temperature", "sensor_msgs/msg/Temperature")
+        for i in range(len(t)):
+            if i % temp_every == 0:
+                tm = Temperature()
+                tm.header.stamp = ns_to_stamp(int(t[i]))
+                tm.temperature = float(temp[i])
+                bag.write("/imu/temperature", serialize_message(tm), int(t[i]))
+            m = Imu()
+            m.header.stamp = ns_to_stamp(int(t[i]))
+            m.header.frame_id = "imu_link"
+            m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = (
+                float(v) for v in a[i])
+            m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = (
+                float(v) for v in w[i])
+            bag.write("/imu/data_raw", serialize_message(m), int(t[i]))
+
+
+def test_replay_gives_the_live_solution(tmp_path: Path) -> None:
+    """The simulated board (quantised, temperature drift) through the live node and through
+    ``ins replay``: the same odometry for every sample."""
+    from rclpy.serialization import deserialize_message
+
+    from ins_bag.reader import BagReader
+    from ins_nav_core import replay
+    from nav_msgs.msg import Odometry
+
+    d = sim_board_imu("gyrating", 9.0, seed=2, rest_s=5.5)
+    assert d.temp_c is not None
+    t = d.t_ns + 10**12
+    bag_in, bag_out = tmp_path / "in.mcap", tmp_path / "out.mcap"
+    _write_bag(bag_in, t, d.accel, d.rate, d.temp_c)
+    ap = argparse.ArgumentParser()
+    replay.add_arguments(ap)
+    args = ap.parse_args([str(bag_in), "-o", str(bag_out), "--set", "mechanisation=quaternion",
+                          "--progress", "never"])
+    assert replay.run(args) == 0
+    with BagReader(bag_out) as r:
+        counts = r.message_counts()
+        offline = [deserialize_message(m.data, Odometry) for m in r.messages(["/ins/odom"])]
+    assert counts["/ins/odom"] == counts["/imu/data"] == counts["/ins/attitude"] == len(offline)
+    with node_rig(mechanisation="quaternion") as rig:
+        # At the board's own rate, as daq_node publishes (a burst faster than the node can
+        # integrate would overflow the KEEP_LAST queue, and the two topics would drift apart).
+        rig.publish(t, d.accel, d.rate, d.temp_c, realtime=True)
+        assert rig.wait_for(lambda: len(rig.odom) >= len(offline), 10.0)
+        live = list(rig.odom)
+        assert rig.nav.core.compensating
+    assert len(live) == len(offline) > 900
+    lp = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
+                   for m in live])
+    op = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
+                   for m in offline])
+    assert [m.header.stamp.nanosec for m in live] == [m.header.stamp.nanosec for m in offline]
+    # Temperature and IMU come on two topics: live, a temperature sample may be applied one IMU
+    # sample earlier or later than in the bag's order; the compensation changes by µ-units then.
+    assert np.abs(lp - op).max() < 1e-4
+    assert np.ptp(op, axis=0).max() > 0.01  # the solution moved (gyrating board, drift)
+
+
+def test_replay_rejects_bad_input(tmp_path: Path) -> None:
+    from ins_common.errors import ConfigError, InsError
+    from ins_nav_core import replay
+
+    ap = argparse.ArgumentParser()
+    replay.add_arguments(ap)
+    with pytest.raises(ConfigError, match="unknown strapdown_node parameter 'nope'"):
+        replay.run(ap.parse_args(["x.mcap", "-o", str(tmp_path / "o.mcap"), "--set", "nope=1"]))
+    with pytest.raises(ConfigError, match="init_duration_s"):
+        replay.run(ap.parse_args(["x.mcap", "-o", str(tmp_path / "o.mcap"),
+                                  "--set", "init_duration_s=-3"]))
+    with pytest.raises(InsError, match="not found"):
+        replay.run(ap.parse_args([str(tmp_path / "missing.mcap"), "-o",
+                                  str(tmp_path / "o.mcap")]))
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not a bag at all")
+    with pytest.raises(InsError):
+        replay.run(ap.parse_args([str(junk), "-o", str(tmp_path / "o.mcap")]))
+    assert junk.read_bytes() == b"not a bag at all"  # the input is untouched
