@@ -29,6 +29,7 @@ src_hash="$(find src config -type f -not -path '*/__pycache__/*' -print0 | sort 
             | xargs -0 sha256sum | sha256sum | cut -c1-16)"
 if [ "$(cat ros2_ws/.build-stamp 2>/dev/null)" != "$src_hash" ] || [ ! -f ros2_ws/install/setup.sh ]; then
     log "building ros2_ws with colcon"
+    mkdir -p ros2_ws
     (
         cd ros2_ws
         # shellcheck disable=SC1091
