@@ -77,7 +77,10 @@ def graph_specs(opts: BringupOptions, gps_port: str | None) -> list[NodeSpec]:
     """Specs in start order: recorder first (so it stops last and keeps everything)."""
     specs: list[NodeSpec] = []
     if opts.record is not None:
-        args = ["record", "-o", str(opts.record), *opts.record_args]
+        from ins_bag.graph_topics import record_type_args  # subscribe before data flows
+
+        args = ["record", "-o", str(opts.record), *record_type_args(opts.namespace),
+                *opts.record_args]
         specs.append(NodeSpec("ins_bringup", "ins", "recorder", args=tuple(args), is_node=False))
     daq: dict[str, str] = {"backend": "nidaqmx" if opts.hardware else "sim"}
     if not opts.hardware:
