@@ -19,10 +19,16 @@
 #   ENV05 0.046238 °/s = 0.00080701 rad/s.
 # Static slopes from the paper's magnitudes: ADXL210 5 ticks over 60 °C (the paper's own fit,
 # a_comp = a_mess - 0.1 (T - T_ref), rounds this to 0.1), ENC03 150 ticks over 60 °C, ENV05 30
-# ticks over 60 °C. The paper states no sign for the gyros; positive slopes here.
-# ENC03 dynamic term (the paper found none): fitted on the simulated board by
-# tests/nav/test_compensation.py::test_enc03_dtdt_fit_on_simulated_board (a board-temperature
-# ramp, least squares of the residual gyro offset on the smoothed dT/dt of the 60 s mean).
+# ticks over 60 °C. The paper states no sign for the gyros.
+# Gyro static slopes and the dynamic (dT/dt) terms — the paper found none for the ENC03 — are
+# fitted on the simulated board (seed 11, 100 Hz, at rest, climate-chamber profile 40 → 30 →
+# 20 °C, 250 s holds, 2 °C/min ramps; least squares of the 1 s mean gyro output on
+# (T_mean − T_mean,0, dT/dt − dT/dt_0), ins_nav_core.compensation.fit_channel); the fit is
+# re-run and compared with these values by tests/nav/test_compensation.py. A pure ramp or a
+# warm-up cannot separate the two terms (T and dT/dt are collinear for an exponential): the
+# holds between the ramps do. ENC03: 2.35 ticks/°C (paper: ~150 ticks / 60 °C = 2.5) and
+# ~3050 ticks per °C/s (at 1 °C/min, 51 ticks ≈ 9 °/s: "of similar size to the static part").
+# dtdt_tau_s is the lag of the sensor behind the board air (ENV05: its large mass, ~200 s).
 name: eth2000
 # Smoothing time constant of the dT/dt estimate, s (> 0).
 dtdt_tau_s: 30.0
@@ -30,6 +36,7 @@ channels:
   accel_x: {poly: [0.0833, 0.0], si_per_unit: 0.054413, mean_window_s: 60.0}
   accel_y: {poly: [-0.0833, 0.0], si_per_unit: 0.054413, mean_window_s: 60.0}
   accel_z: {poly: [0.0833, 0.0], si_per_unit: 0.054413, mean_window_s: 60.0}
-  rate_x: {poly: [2.5, 0.0], si_per_unit: 0.0031798, mean_window_s: 60.0, dtdt: 0.0}
-  rate_y: {poly: [-2.5, 0.0], si_per_unit: 0.0031798, mean_window_s: 60.0, dtdt: 0.0}
-  rate_z: {poly: [0.5, 0.0], si_per_unit: 0.00080701, mean_window_s: 400.0}
+  rate_x: {poly: [2.35, 0.0], si_per_unit: 0.0031798, mean_window_s: 60.0, dtdt: 3045.0}
+  rate_y: {poly: [-2.36, 0.0], si_per_unit: 0.0031798, mean_window_s: 60.0, dtdt: -3051.0}
+  rate_z: {poly: [0.5, 0.0], si_per_unit: 0.00080701, mean_window_s: 400.0, dtdt: 308.0,
+           dtdt_tau_s: 200.0}

@@ -108,9 +108,8 @@ def test_services_in_every_state() -> None:
 def test_bad_parameter_stops_the_node_with_one_line() -> None:
     from ins_common.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="mechanisation"):
-        with node_rig(mechanisation="matrix"):
-            pass
+    with pytest.raises(ConfigError, match="mechanisation"), node_rig(mechanisation="matrix"):
+        pass
 
 
 def _write_bag(path: Path, t: np.ndarray, a: np.ndarray, w: np.ndarray, temp: np.ndarray,
@@ -143,11 +142,11 @@ def _write_bag(path: Path, t: np.ndarray, a: np.ndarray, w: np.ndarray, temp: np
 def test_replay_gives_the_live_solution(tmp_path: Path) -> None:
     """The simulated board (quantised, temperature drift) through the live node and through
     ``ins replay``: the same odometry for every sample."""
+    from nav_msgs.msg import Odometry
     from rclpy.serialization import deserialize_message
 
     from ins_bag.reader import BagReader
     from ins_nav_core import replay
-    from nav_msgs.msg import Odometry
 
     d = sim_board_imu("gyrating", 9.0, seed=2, rest_s=5.5)
     assert d.temp_c is not None

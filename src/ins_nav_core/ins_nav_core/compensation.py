@@ -9,7 +9,9 @@ when x0 = 0 and x_per_c = 1, or e.g. raw temperature-channel ticks for the paper
 output in the model's unit (e.g. ADC ticks), scaled to SI by ``k`` (``si_per_unit``), ``T̄`` the
 temperature averaged over ``mean_window_s`` (an exponential mean with τ = window/2, the same
 mean delay as the paper's ~400 s box mean for the ENV05), ``Ṫ`` the rate of change of the board
-temperature in °C/s (smoothed with ``dtdt_tau_s``) and ``d`` (``dtdt``) the dynamic term the
+temperature in °C/s: the derivative of a first-order lag with τ = ``dtdt_tau_s``, (T − T_lag)/τ,
+which is the rate of change of a sensor that lags the board air by τ, smoothed over
+``dtdt_smooth_s`` against the quantisation of the temperature channel, and ``d`` (``dtdt``) the dynamic term the
 paper found for the ENC03 but did not model.
 
 The compensation is applied **relative to the reference** taken at initialisation: the
@@ -34,6 +36,7 @@ from ins_common.errors import ConfigError
 
 __all__ = [
     "CHANNELS",
+    "fit_channel",
     "ChannelModel",
     "CompensationModel",
     "TemperatureTracker",
@@ -51,6 +54,7 @@ class ChannelModel:
     si_per_unit: float = 1.0
     dtdt: float = 0.0
     mean_window_s: float = 0.0
+    dtdt_tau_s: float = 30.0
 
     def bias(self, t_mean_c: float, dtdt_c_s: float) -> float:
         x = self.x0 + self.x_per_c * t_mean_c
@@ -64,11 +68,16 @@ class ChannelModel:
 class CompensationModel:
     channels: tuple[ChannelModel, ...]  # in CHANNELS order
     dtdt_tau_s: float = 30.0
+    dtdt_smooth_s: float = 5.0
     name: str = ""
 
     @property
     def windows_s(self) -> tuple[float, ...]:
         return tuple(sorted({c.mean_window_s for c in self.channels}))
+
+    @property
+    def dtdt_taus_s(self) -> tuple[float, ...]:
+        return tuple(sorted({c.dtdt_tau_s for c in self.channels}))
 
 
 def _float(d: dict[str, Any], key: str, default: float, where: str) -> float:
@@ -101,6 +110,9 @@ def load_compensation(path: str | Path) -> CompensationModel:
         window = _float(spec, "mean_window_s", 0.0, where)
         if window < 0:
             raise ConfigError(f"{where}: 'mean_window_s' must be ≥ 0")
+        ch_tau = _float(spec, "dtdt_tau_s", _float(data, "dtdt_tau_s", 30.0, str(path)), where)
+        if ch_tau <= 0:
+            raise ConfigError(f"{where}: 'dtdt_tau_s' must be > 0")
         models.append(ChannelModel(
             poly=tuple(float(c) for c in poly),
             x0=_float(spec, "x0", 0.0, where),
@@ -108,11 +120,13 @@ def load_compensation(path: str | Path) -> CompensationModel:
             si_per_unit=_float(spec, "si_per_unit", 1.0, where),
             dtdt=_float(spec, "dtdt", 0.0, where),
             mean_window_s=window,
+            dtdt_tau_s=ch_tau,
         ))
     tau = _float(data, "dtdt_tau_s", 30.0, str(path))
-    if tau <= 0:
-        raise ConfigError(f"{path}: 'dtdt_tau_s' must be > 0")
-    return CompensationModel(tuple(models), tau, str(data.get("name", Path(path).stem)))
+    smooth = _float(data, "dtdt_smooth_s", 5.0, str(path))
+    if tau <= 0 or smooth <= 0:
+        raise ConfigError(f"{path}: 'dtdt_tau_s' and 'dtdt_smooth_s' must be > 0")
+    return CompensationModel(tuple(models), tau, smooth, str(data.get("name", Path(path).stem)))
 
 
 class TemperatureTracker:
@@ -122,17 +136,21 @@ class TemperatureTracker:
     actual spacing of the samples, so any temperature rate works.
     """
 
-    def __init__(self, windows_s: tuple[float, ...], dtdt_tau_s: float) -> None:
+    def __init__(
+        self, windows_s: tuple[float, ...], dtdt_taus_s: tuple[float, ...],
+        dtdt_smooth_s: float = 5.0,
+    ) -> None:
         self.windows_s = windows_s
-        self.dtdt_tau_s = dtdt_tau_s
+        self.dtdt_taus_s = dtdt_taus_s
+        self.dtdt_smooth_s = dtdt_smooth_s
         self.reset()
 
     def reset(self) -> None:
         self.t_ns: int | None = None
         self.latest_c = math.nan
         self.means: dict[float, float] = {w: math.nan for w in self.windows_s}
-        self._slow = math.nan
-        self.dtdt_c_s = 0.0
+        self._slow: dict[float, float] = {tau: math.nan for tau in self.dtdt_taus_s}
+        self.dtdt: dict[float, float] = {tau: 0.0 for tau in self.dtdt_taus_s}
 
     @property
     def valid(self) -> bool:
@@ -146,8 +164,8 @@ class TemperatureTracker:
             self.t_ns = t_ns
             self.latest_c = temp_c
             self.means = {w: temp_c for w in self.windows_s}
-            self._slow = temp_c
-            self.dtdt_c_s = 0.0
+            self._slow = {tau: temp_c for tau in self.dtdt_taus_s}
+            self.dtdt = {tau: 0.0 for tau in self.dtdt_taus_s}
             return True
         dt = (t_ns - self.t_ns) * 1e-9
         if dt <= 0.0:
@@ -160,12 +178,42 @@ class TemperatureTracker:
             else:
                 k = 1.0 - math.exp(-dt / (0.5 * w))
                 self.means[w] += k * (temp_c - self.means[w])
-        tau = self.dtdt_tau_s
-        k = 1.0 - math.exp(-dt / tau)
-        # d/dt of a first-order low-pass is (T − T_lp)/τ: a smoothed derivative; smooth it again.
-        self._slow += k * (temp_c - self._slow)
-        self.dtdt_c_s += k * ((temp_c - self._slow) / tau - self.dtdt_c_s)
+        ks = 1.0 - math.exp(-dt / self.dtdt_smooth_s)
+        for tau in self.dtdt_taus_s:
+            # d/dt of a first-order lag is (T − T_lag)/τ: a smoothed derivative; smooth it again.
+            k = 1.0 - math.exp(-dt / tau)
+            slow = self._slow[tau] + k * (temp_c - self._slow[tau])
+            self._slow[tau] = slow
+            self.dtdt[tau] += ks * ((temp_c - slow) / tau - self.dtdt[tau])
         return True
 
     def biases(self, model: CompensationModel) -> tuple[float, ...]:
-        return tuple(c.bias(self.means[c.mean_window_s], self.dtdt_c_s) for c in model.channels)
+        return tuple(c.bias(self.means[c.mean_window_s], self.dtdt[c.dtdt_tau_s])
+                     for c in model.channels)
+
+
+def fit_channel(
+    t_ns: list[int], temp_c: list[float], offset_si: list[float], mean_window_s: float,
+    dtdt_tau_s: float, dtdt_smooth_s: float = 5.0, skip_s: float = 0.0,
+) -> tuple[float, float]:
+    """Least-squares fit of a channel's zero offset on (T̄ − T̄₀, Ṫ − Ṫ₀).
+
+    ``offset_si`` is the channel's output at rest (e.g. 1 s means of a gyro at rest) at the
+    times of the temperature samples. Returns (static slope, SI per °C; dynamic coefficient,
+    SI per °C/s), the values of a linear ``poly`` and ``dtdt`` times ``si_per_unit``.
+    ``skip_s`` drops the start, where the filters are still settling.
+    """
+    import numpy as np
+
+    tr = TemperatureTracker((mean_window_s,), (dtdt_tau_s,), dtdt_smooth_s)
+    rows: list[tuple[float, float, float]] = []
+    t_first = t_ns[0]
+    for t, T, y in zip(t_ns, temp_c, offset_si, strict=True):
+        if not tr.update(t, T):
+            continue
+        if (t - t_first) * 1e-9 >= skip_s:
+            rows.append((tr.means[mean_window_s], tr.dtdt[dtdt_tau_s], y))
+    a = np.array(rows)
+    A = np.column_stack([a[:, 0] - a[0, 0], a[:, 1] - a[0, 1], np.ones(len(a))])
+    coef, *_ = np.linalg.lstsq(A, a[:, 2], rcond=None)
+    return float(coef[0]), float(coef[1])

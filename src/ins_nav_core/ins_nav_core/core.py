@@ -159,8 +159,9 @@ class NavCore:
         self.psi0 = math.radians(config.initial_heading_deg)
         self.comp_model = compensation if config.compensation else None
         windows = self.comp_model.windows_s if self.comp_model else (0.0,)
-        tau = self.comp_model.dtdt_tau_s if self.comp_model else 30.0
-        self.temperature = TemperatureTracker(windows, tau)
+        tau = self.comp_model.dtdt_taus_s if self.comp_model else (30.0,)
+        smooth = self.comp_model.dtdt_smooth_s if self.comp_model else 5.0
+        self.temperature = TemperatureTracker(windows, tau, smooth)
         self.righting = Righting(config.righting_config, config.righting)
         self.errors = ErrorModel(config.errors)
         self.counters = NavCounters()
