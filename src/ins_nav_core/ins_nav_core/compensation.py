@@ -11,8 +11,8 @@ temperature averaged over ``mean_window_s`` (an exponential mean with τ = windo
 mean delay as the paper's ~400 s box mean for the ENV05), ``Ṫ`` the rate of change of the board
 temperature in °C/s: the derivative of a first-order lag with τ = ``dtdt_tau_s``, (T − T_lag)/τ,
 which is the rate of change of a sensor that lags the board air by τ, smoothed over
-``dtdt_smooth_s`` against the quantisation of the temperature channel, and ``d`` (``dtdt``) the dynamic term the
-paper found for the ENC03 but did not model.
+``dtdt_smooth_s`` against the quantisation of the temperature channel, and ``d`` (``dtdt``)
+the dynamic term the paper found for the ENC03 but did not model.
 
 The compensation is applied **relative to the reference** taken at initialisation: the
 subtracted correction is b(T̄, Ṫ) − b(T̄_ref, Ṫ_ref), so every constant term cancels and the
@@ -36,10 +36,10 @@ from ins_common.errors import ConfigError
 
 __all__ = [
     "CHANNELS",
-    "fit_channel",
     "ChannelModel",
     "CompensationModel",
     "TemperatureTracker",
+    "fit_channel",
     "load_compensation",
 ]
 
