@@ -96,8 +96,9 @@ def load_recording(path: Path, initial_heading_deg: float = 90.0) -> Recording:
     quats = _Series()
     truth_quats = _Series()
     try:
-        for m in read_ros2_messages(str(path), topics=list(TOPICS)):
-            topic = m.channel.topic
+        wanted = [*TOPICS, *("/" + t for t in TOPICS)]
+        for m in read_ros2_messages(str(path), topics=wanted):
+            topic = m.channel.topic.lstrip("/")
             msg = m.ros_msg
             t = _stamp(msg)
             if topic in ("ins/odom", "sim/truth"):
