@@ -44,6 +44,9 @@ class ImuData:
     rate: Array  # (N, 3) rad/s
     temp_c: Array | None = None  # (N,)
     truth: TruthState | None = None
+    # Temperature readings of the last 300 s of a pre-roll (stamps before t = 0), every 10th.
+    pre_t_ns: NDArray[np.int64] | None = None
+    pre_temp_c: Array | None = None
 
 
 def perfect_imu(traj: Trajectory, duration_s: float, rate_hz: float = 300.0) -> ImuData:
@@ -71,16 +74,28 @@ def sim_board_imu(
 
     sim = SimBoard(board, truth, rate_hz, seed, temperature=temperature)
     n_pre = round(pre * rate_hz)
-    while n_pre > 0:
-        k = min(n_pre, 60_000)
-        sim.generate(k)
-        n_pre -= k
+    keep = round(300.0 * rate_hz)
+    pre_t: list[Array] = []
+    pre_c: list[Array] = []
+    left = n_pre
+    while left > 0:
+        k = min(left, 60_000)
+        tk, vk = sim.generate(k)
+        if left - k < keep:
+            pre_t.append(tk - pre)
+            pre_c.append(board.volts_to_imu(vk)[2])
+        left -= k
     n = round(duration_s * rate_hz)
     _t, volts = sim.generate(n)
     accel, rate, temp = board.volts_to_imu(volts)
     t = np.arange(n) / rate_hz
     t_ns = np.round(t * 1e9).astype(np.int64)
-    return ImuData(t_ns, accel, rate, temp, traj.sample(t))
+    out = ImuData(t_ns, accel, rate, temp, traj.sample(t))
+    if pre_t:
+        pt, pc = np.concatenate(pre_t)[::10], np.concatenate(pre_c)[::10]
+        out.pre_t_ns = np.round(pt * 1e9).astype(np.int64)
+        out.pre_temp_c = pc
+    return out
 
 
 def run_core(
@@ -93,6 +108,9 @@ def run_core(
     w = data.rate.tolist()
     t = data.t_ns.tolist()
     temp = data.temp_c.tolist() if data.temp_c is not None else None
+    if data.pre_t_ns is not None and data.pre_temp_c is not None:
+        for tp, cp in zip(data.pre_t_ns.tolist(), data.pre_temp_c.tolist(), strict=True):
+            core.add_temperature(tp, cp)
     for i in range(len(t)):
         if temp is not None and i % temp_every == 0:
             core.add_temperature(t[i], temp[i])
