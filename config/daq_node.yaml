@@ -36,3 +36,10 @@
     sim_chamber_hold_s: 1200.0    # chamber: time held at each level, s, 1.0 … 100000.0 (paper 20 min)
     sim_chamber_step_c: 10.0      # chamber: step between levels, °C, 0.1 … 100.0
     sim_chamber_ramp_c_per_min: 1.0   # chamber: ramp rate between levels, °C/min, 0.01 … 100.0
+    # rate of sim/truth (nav_msgs/Odometry odom -> base_link, at IMU sample instants), Hz,
+    # 0.0 … 2000.0; 0.0 = off; above rate_hz: every sample
+    sim_truth_rate_hz: 50.0
+    # ROS time (epoch seconds) of simulated t = 0: sample n is stamped and published at
+    # sim_start_time_s + n / rate_hz, so the simulated GPS can share the timeline. 0.0 = when the
+    # node starts; at most 5 s in the past (else a one-line error), any time in the future.
+    sim_start_time_s: 0.0

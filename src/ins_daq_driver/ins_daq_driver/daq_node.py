@@ -6,18 +6,30 @@ Publishes (INTERFACE.md): ``imu/data_raw`` (sensor_msgs/Imu, imu_link, SI, uncom
 depth 1): the text of the board file the conversion used, so a recording can be turned back into
 raw ADC codes (``board.si_to_ticks``) and re-converted with another calibration.
 
+With ``backend: sim`` it also publishes ``sim/truth`` (nav_msgs/Odometry, ``odom`` →
+``base_link``, reliable) at ``sim_truth_rate_hz``: the truth the board was simulated from, at
+IMU sample instants and with those samples' stamps (see ``sim_truth``).
+
 A timer (``publish_period_s``) takes every sample the source has made available and publishes
 them in a batch; stamps are the sample clock (``t0 + n / rate``), never the publish time.
+
+Time origin: ``t0`` is the ROS time at start, or, for the simulated board,
+``sim_start_time_s`` when it is set (> 0): simulated time t = 0 is then that ROS time (epoch
+seconds), sample n is stamped ``sim_start_time_s + n / rate`` and is published once that time has
+come, so another simulator (the simulated GPS receiver) can run on the same timeline. A start
+time more than ``MAX_START_LAG_S`` in the past is refused (it would publish a burst).
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, Temperature
@@ -30,12 +42,16 @@ from ins_common.ros.params import Param, declare_parameters
 from ins_common.ros.qos import depth_for, reliable
 from ins_common.ros.runner import run_node
 from ins_daq_driver.board import CHANNEL_NAMES, Board, load_board
+from ins_daq_driver.sim_source import SimSource
+from ins_daq_driver.sim_truth import TruthBlock, TruthTap
 from ins_daq_driver.source import DaqBlock, DaqSource
+from ins_sim.trajectory import SCENARIOS, make_trajectory
 
-__all__ = ["PARAMS", "DaqNode", "main"]
+__all__ = ["MAX_START_LAG_S", "PARAMS", "DaqNode", "main"]
 
 PACKAGE = "ins_daq_driver"
-SCENARIOS = ("static_level", "static_tilted", "gyrating", "turntable", "drive")
+#: How far in the past ``sim_start_time_s`` may lie (node start-up takes a moment), s.
+MAX_START_LAG_S = 5.0
 
 PARAMS: list[Param] = [
     Param("backend", str, "data source: sim (simulated board) or nidaqmx (NI card)",
@@ -70,6 +86,11 @@ PARAMS: list[Param] = [
     Param("sim_chamber_step_c", float, "chamber: step between levels, degC", min=0.1, max=100.0),
     Param("sim_chamber_ramp_c_per_min", float, "chamber: ramp rate, degC/min",
           min=0.01, max=100.0),
+    Param("sim_truth_rate_hz", float, "rate of sim/truth (at IMU sample instants), Hz; 0 = off",
+          min=0.0, max=2000.0),
+    Param("sim_start_time_s", float,
+          "ROS time (epoch s) of simulated t = 0; 0.0 = when the node starts",
+          min=0.0, max=1.0e10),
 ]
 
 
@@ -88,8 +109,7 @@ def resolve_board_file(name: str) -> Path:
 def make_source(values: dict[str, Any], board: Board) -> DaqSource:
     """Build the configured backend (pure construction; the NI driver is opened at start)."""
     if values["backend"] == "sim":
-        from ins_daq_driver.sim_source import SimBoard, SimSource, TemperatureProfile
-        from ins_sim.trajectory import make_trajectory
+        from ins_daq_driver.sim_source import SimBoard, TemperatureProfile
 
         profile = TemperatureProfile(
             kind=values["sim_temperature_profile"], start_c=values["sim_temperature_c"],
@@ -148,6 +168,16 @@ class DaqNode(Node):
         self._temp.header.frame_id = v["frame_id"]
         self._temp.variance = v["temperature_stddev"] ** 2
 
+        self._truth: TruthTap | None = None
+        if isinstance(self.source, SimSource) and v["sim_truth_rate_hz"] > 0.0:
+            self._truth = TruthTap(make_trajectory(v["sim_scenario"]).sample,
+                                   self.source.rate_hz, v["sim_truth_rate_hz"])
+            self.pub_truth = self.create_publisher(
+                Odometry, "sim/truth", reliable(depth_for(self._truth.truth_rate_hz)))
+            self._odom = Odometry()
+            self._odom.header.frame_id = "odom"
+            self._odom.child_frame_id = "base_link"
+
         self._published = 0
         self._expected_index = 0
         self._gaps = 0
@@ -155,7 +185,9 @@ class DaqNode(Node):
         self._window_start = time.monotonic()
         self._window_count = 0
         self._closed = False
-        self.source.start(self.get_clock().now().nanoseconds)
+        # Read again in the same tick only while the source is catching up (a full block).
+        self._catch_up = max(2, 2 * math.ceil(rate * v["publish_period_s"]))
+        self._start_source()
         self.get_logger().info(
             f"{v['backend']} source running at {self.source.rate_hz:g} Hz "
             f"(board {self.board.board_id}: {self.board_path})"
@@ -163,12 +195,35 @@ class DaqNode(Node):
         self.create_timer(v["publish_period_s"], self._on_tick)
         self.create_timer(v["diagnostics_period_s"], self._on_diagnostics)
 
+    def _start_source(self) -> None:
+        ros_now_ns = self.get_clock().now().nanoseconds
+        mono_now_ns = time.monotonic_ns()
+        start_s = self.values["sim_start_time_s"]
+        if start_s <= 0.0:
+            self.source.start(ros_now_ns)
+            return
+        if not isinstance(self.source, SimSource):
+            self.get_logger().warning("sim_start_time_s applies to backend sim only; ignored")
+            self.source.start(ros_now_ns)
+            return
+        t0_ns = round(start_s * 1e9)
+        lag_s = (ros_now_ns - t0_ns) / 1e9
+        if lag_s > MAX_START_LAG_S:
+            raise ConfigError(
+                f"parameter 'sim_start_time_s' ({start_s:.3f}) is {lag_s:.1f} s in the past "
+                f"(more than {MAX_START_LAG_S:g} s): give a time ahead of the start, or 0.0"
+            )
+        # Sample 0 becomes due when the ROS clock reaches t0 (same instant on the monotonic clock).
+        self.source.start(t0_ns, mono0_ns=mono_now_ns + (t0_ns - ros_now_ns))
+
     def _on_tick(self) -> None:
         while True:
             block = self.source.read()
             if block is None:
                 return
             self._publish(block)
+            if len(block) < self._catch_up:
+                return
 
     def _publish(self, block: DaqBlock) -> None:
         if block.first_index != self._expected_index:
@@ -183,19 +238,40 @@ class DaqNode(Node):
         imu, tmsg = self._imu, self._temp
         stamp_i, stamp_t = imu.header.stamp, tmsg.header.stamp
         la, av = imu.linear_acceleration, imu.angular_velocity
-        for i, t_ns in enumerate(t_l):
+        pub_imu, pub_temp = self.pub_imu.publish, self.pub_temp.publish
+        for t_ns, a, w, T in zip(t_l, a_l, w_l, T_l, strict=True):
             sec, nsec = divmod(t_ns, 1_000_000_000)
             stamp_i.sec = sec
             stamp_i.nanosec = nsec
-            la.x, la.y, la.z = a_l[i]
-            av.x, av.y, av.z = w_l[i]
-            self.pub_imu.publish(imu)
+            la.x, la.y, la.z = a
+            av.x, av.y, av.z = w
+            pub_imu(imu)
             stamp_t.sec = sec
             stamp_t.nanosec = nsec
-            tmsg.temperature = T_l[i]
-            self.pub_temp.publish(tmsg)
+            tmsg.temperature = T
+            pub_temp(tmsg)
         self._published += len(t_l)
         self._window_count += len(t_l)
+        if self._truth is not None:
+            tb = self._truth.block(block.first_index, len(block))
+            if tb is not None:
+                self._publish_truth(tb, block)
+
+    def _publish_truth(self, tb: TruthBlock, block: DaqBlock) -> None:
+        odom = self._odom
+        stamp = odom.header.stamp
+        pose, twist = odom.pose.pose, odom.twist.twist
+        p, q, lin, ang = pose.position, pose.orientation, twist.linear, twist.angular
+        stamps = block.t_ns[tb.index - block.first_index].tolist()
+        rows = zip(stamps, tb.pos_n_m.tolist(), tb.quat_nb_xyzw.tolist(),
+                   tb.vel_b_m_s.tolist(), tb.rate_b_rad_s.tolist(), strict=True)
+        for t_ns, pos, quat, vel, w in rows:
+            stamp.sec, stamp.nanosec = divmod(t_ns, 1_000_000_000)
+            p.x, p.y, p.z = pos
+            q.x, q.y, q.z, q.w = quat
+            lin.x, lin.y, lin.z = vel
+            ang.x, ang.y, ang.z = w
+            self.pub_truth.publish(odom)
 
     def _on_diagnostics(self) -> None:
         now = time.monotonic()

@@ -265,7 +265,12 @@ class SimBoard:
 class SimSource(DaqSource):
     """The simulated board paced to the monotonic clock: sample n becomes available at
     ``start + n / rate`` (so the delivered rate never drifts), in blocks of at most
-    ``max_block_s`` (a stalled process catches up over several reads, losing nothing)."""
+    ``max_block_s`` (a stalled process catches up over several reads, losing nothing).
+
+    The board is simulated ahead in blocks of ``gen_block_s`` (the simulation's cost is mostly
+    per call, so a few large calls a second cost far less than one per read); the samples are
+    still handed out only once they are due, and are the same for any block size (see
+    :class:`SimBoard`)."""
 
     backend = "sim"
 
@@ -274,20 +279,28 @@ class SimSource(DaqSource):
         sim: SimBoard,
         max_block_s: float = 0.25,
         monotonic_ns: Callable[[], int] = time.monotonic_ns,
+        gen_block_s: float = 0.25,
     ) -> None:
         self.sim = sim
         self.rate_hz = sim.rate_hz
         self._max_block = max(1, round(max_block_s * sim.rate_hz))
+        self._gen_block = max(1, round(gen_block_s * sim.rate_hz))
         self._mono = monotonic_ns
         self._mono0: int | None = None
         self._t0_ns = 0
         self._stopped = False
+        self._delivered = 0  # samples handed out by read()
+        self._buf: Array = np.empty((0, 7))  # generated, not yet delivered (and a few before)
+        self._buf_first = sim.n_done  # sample index of _buf[0]
 
-    def start(self, t0_ns: int) -> None:
+    def start(self, t0_ns: int, mono0_ns: int | None = None) -> None:
+        """Sample 0 is stamped ``t0_ns`` and becomes available at ``mono0_ns`` on the monotonic
+        clock (default: now). A ``mono0_ns`` in the future delays the first sample until then;
+        one in the past makes the samples due since then available at once."""
         if self._mono0 is not None:
             raise RuntimeError("SimSource.start called twice")
         self._t0_ns = int(t0_ns)
-        self._mono0 = self._mono()
+        self._mono0 = self._mono() if mono0_ns is None else int(mono0_ns)
 
     def due(self) -> int:
         """Samples that are due by now but not yet delivered."""
@@ -296,18 +309,26 @@ class SimSource(DaqSource):
         elapsed = self._mono() - self._mono0
         # sample n is available once its time has passed: n ≤ elapsed·rate
         total = math.floor(elapsed * self.rate_hz / 1e9) + 1
-        return max(0, total - self.sim.n_done)
+        return max(0, total - self._delivered)
 
     def read(self) -> DaqBlock | None:
         n = min(self.due(), self._max_block)
         if n <= 0:
             return None
-        first = self.sim.n_done
-        _, volts = self.sim.generate(n)
-        return DaqBlock(first, sample_stamps_ns(self._t0_ns, first, n, self.rate_hz), volts)
+        first = self._delivered
+        missing = first + n - self.sim.n_done
+        if missing > 0:
+            _, volts = self.sim.generate(max(missing, self._gen_block))
+            keep = self._buf[first - self._buf_first:]
+            self._buf = np.concatenate([keep, volts]) if len(keep) else volts
+            self._buf_first = first
+        lo = first - self._buf_first
+        self._delivered = first + n
+        return DaqBlock(first, sample_stamps_ns(self._t0_ns, first, n, self.rate_hz),
+                        self._buf[lo:lo + n])
 
     def stop(self) -> None:
         self._stopped = True
 
     def stats(self) -> SourceStats:
-        return SourceStats(samples=self.sim.n_done)
+        return SourceStats(samples=self._delivered)
