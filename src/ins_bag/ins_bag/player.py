@@ -47,6 +47,7 @@ class PlayOptions:
     clock: bool = False
     clock_rate_hz: float = 100.0
     delay_s: float = 0.0
+    wait_for_subscribers_s: float = 0.0
 
 
 @dataclass
@@ -157,6 +158,13 @@ class PlayerNode(Node):
         start = span[0] + int(self.opts.start_offset_s * 1e9)
         if self.opts.delay_s > 0:
             self._stop.wait(self.opts.delay_s)
+        if self.opts.wait_for_subscribers_s > 0:
+            # a reliable writer delivers only to readers it has matched: wait for the match
+            end = time.monotonic() + self.opts.wait_for_subscribers_s
+            pubs = list(self._pubs.values()) + ([self._clock_pub] if self._clock_pub else [])
+            while (not self._stop.is_set() and time.monotonic() < end
+                   and any(p.get_subscription_count() == 0 for p in pubs)):
+                self._stop.wait(0.01)
         clock_period = int(1e9 / self.opts.clock_rate_hz) if self._clock_pub is not None else 0
         while not self._stop.is_set():
             self.stats.passes += 1
@@ -194,6 +202,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="/clock rate with --clock (default 100)")
     parser.add_argument("--delay", type=float, default=0.5, metavar="S",
                         help="wait this long after start so subscribers connect (default 0.5)")
+    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                        help="then wait up to S seconds until every played topic (and /clock) "
+                             "has a matched subscriber (default 0: do not wait)")
 
 
 def _options(args: argparse.Namespace) -> PlayOptions:
@@ -207,7 +218,8 @@ def _options(args: argparse.Namespace) -> PlayOptions:
         raise ConfigError(f"--delay must be >= 0, got {args.delay}")
     return PlayOptions(bag=args.bag, rate=args.rate, loop=args.loop,
                        start_offset_s=args.start_offset, topics=list(args.topics),
-                       clock=args.clock, clock_rate_hz=args.clock_rate, delay_s=args.delay)
+                       clock=args.clock, clock_rate_hz=args.clock_rate, delay_s=args.delay,
+                       wait_for_subscribers_s=max(0.0, args.wait_for_subscribers))
 
 
 def run(args: argparse.Namespace) -> int:
