@@ -249,8 +249,12 @@ def run(args: argparse.Namespace) -> int:
             executor.shutdown(timeout_sec=1.0)
         if node.error is not None:
             raise node.error
+        late = sorted(node.stats.lateness_ns)
+        pct = "".join(
+            f", publish lateness p{q} {late[min(len(late) - 1, len(late) * q // 100)] / 1e6:.3f} ms"
+            for q in (50, 99)) if late else ""
         print(f"ins play: published {node.stats.published} messages "
-              f"({node.stats.passes} pass(es))", file=sys.stderr)
+              f"({node.stats.passes} pass(es)){pct}", file=sys.stderr)
     finally:
         if node is not None:
             node.close()
