@@ -1,10 +1,14 @@
 """daq_node: contract messages in-process (frame, covariances, sample-clock stamps, latched
-calibration that recovers the raw ticks), one-line errors for bad parameters, and — as a process
-— the NI backend without a driver exits non-zero with one clear line and no traceback."""
+calibration that recovers the raw ticks), ``sim/truth`` (at rest, moving, on the IMU sample
+clock), ``sim_start_time_s`` (sample 0 at that time, not before; too far in the past refused),
+one-line errors for bad parameters, and — as a process — the NI backend without a driver exits
+non-zero with one clear line and no traceback."""
 
 from __future__ import annotations
 
 import itertools
+import math
+import time
 from typing import Any
 
 import numpy as np
@@ -82,12 +86,125 @@ def test_node_publishes_the_contract(ros: RosHarness) -> None:
     assert node.source.stats().samples > 0
 
 
+def _ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
+
+
+def test_sim_truth_at_rest_level_on_the_imu_sample_clock(ros: RosHarness) -> None:
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Imu
+
+    from ins_common.ros.qos import reliable
+
+    obs = ros.node("truth_observer")
+    imus: list[Imu] = []
+    truth: list[Odometry] = []
+    obs.create_subscription(Imu, "imu/data_raw", imus.append, reliable(2000))
+    obs.create_subscription(Odometry, "sim/truth", truth.append, reliable(100))
+    ros.add(_node(ros, rate_hz=300.0, sim_scenario="static_level"))  # truth at the default 50 Hz
+    assert ros.spin_until(lambda: len(truth) > 30 and len(imus) > 300, 15.0)
+
+    h = math.sqrt(0.5)
+    for m in truth:
+        assert m.header.frame_id == "odom" and m.child_frame_id == "base_link"
+        p, o = m.pose.pose.position, m.pose.pose.orientation
+        assert (p.x, p.y, p.z) == (0.0, 0.0, 0.0)
+        # identity attitude with the forward axis north: +90° yaw, geometry_msgs (x, y, z, w)
+        assert (o.x, o.y, o.z, o.w) == pytest.approx((0.0, 0.0, h, h), abs=1e-15)
+        tw = m.twist.twist
+        assert [tw.linear.x, tw.linear.y, tw.linear.z] == [0.0, 0.0, 0.0]
+        assert [tw.angular.x, tw.angular.y, tw.angular.z] == [0.0, 0.0, 0.0]
+    t_stamps = [_ns(m) for m in truth]
+    i_stamps = {_ns(m) for m in imus}
+    # 50 Hz at 300 Hz: every 6th IMU sample, exactly 20 ms apart on the sample clock
+    assert all(b - a == 20_000_000 for a, b in itertools.pairwise(t_stamps))
+    lo, hi = min(i_stamps), max(i_stamps)
+    inside = [t for t in t_stamps if lo <= t <= hi]
+    assert len(inside) > 20 and all(t in i_stamps for t in inside)
+
+
+def test_sim_truth_of_a_moving_scenario_is_the_trajectory(ros: RosHarness,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """The drive, on a source clock running 10x faster than real time (so the car moves within
+    a few seconds); truth at stamp s is make_trajectory('drive').sample(s - t0)."""
+    from nav_msgs.msg import Odometry
+
+    from ins_common.ros.qos import reliable
+    from ins_daq_driver import daq_node
+    from ins_daq_driver.sim_source import SimSource
+    from ins_sim.trajectory import make_trajectory
+
+    real0 = time.monotonic_ns()
+    orig = daq_node.make_source
+
+    def fast_source(values: dict[str, Any], board: Any) -> Any:
+        src = orig(values, board)
+        assert isinstance(src, SimSource)
+        return SimSource(src.sim, monotonic_ns=lambda: real0 + 10 * (time.monotonic_ns() - real0))
+
+    monkeypatch.setattr(daq_node, "make_source", fast_source)
+    truth: list[Odometry] = []
+    obs = ros.node("truth_observer")
+    obs.create_subscription(Odometry, "sim/truth", truth.append, reliable(1000))
+    start_s = time.time() + 1.0  # 1 s of ROS time = 0.1 s on the fast source clock
+    t0_ns = round(start_s * 1e9)
+    ros.add(_node(ros, rate_hz=200.0, sim_scenario="drive", sim_truth_rate_hz=25.0,
+                  sim_start_time_s=start_s))
+    assert ros.spin_until(lambda: bool(truth) and _ns(truth[-1]) - t0_ns > 22 * 10**9, 20.0)
+
+    stamps = np.array([_ns(m) for m in truth], dtype=np.int64)
+    assert np.all(stamps >= t0_ns)
+    n = (stamps - t0_ns) * 200 / 1e9  # sample numbers: every 8th sample (200 Hz / 25 Hz)
+    np.testing.assert_allclose(n, np.rint(n), atol=1e-6)
+    assert np.all(np.rint(n).astype(np.int64) % 8 == 0)
+    ref = make_trajectory("drive").sample((stamps - t0_ns) / 1e9)
+    pos = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
+                    for m in truth])
+    quat = np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                      m.pose.pose.orientation.z, m.pose.pose.orientation.w] for m in truth])
+    lin = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z]
+                    for m in truth])
+    ang = np.array([[m.twist.twist.angular.x, m.twist.twist.angular.y, m.twist.twist.angular.z]
+                    for m in truth])
+    # stamps are whole ns, simulated times n / rate: the difference is < 1 ns of motion
+    np.testing.assert_allclose(pos, ref.pos_n_m, atol=1e-6)
+    np.testing.assert_allclose(quat, ref.quat_nb[:, [1, 2, 3, 0]], atol=1e-9)
+    np.testing.assert_allclose(ang, ref.rate_b_rad_s, atol=1e-9)
+    # twist in base_link: a car drives forward (body +x), no sideways or vertical speed
+    speed = np.linalg.norm(ref.vel_n_m_s, axis=1)
+    np.testing.assert_allclose(lin[:, 0], speed, atol=1e-6)
+    np.testing.assert_allclose(lin[:, 1:], 0.0, atol=1e-6)
+    assert speed.max() > 10.0 and np.ptp(pos[:, 1]) > 50.0  # it did drive
+
+
+def test_sim_start_time_in_the_future_starts_sample_0_then(ros: RosHarness) -> None:
+    from sensor_msgs.msg import Imu
+
+    from ins_common.ros.qos import reliable
+
+    obs = ros.node("start_observer")
+    got: list[tuple[int, int]] = []  # (stamp, arrival) in ns
+    obs.create_subscription(Imu, "imu/data_raw", lambda m: got.append((_ns(m), time.time_ns())),
+                            reliable(1000))
+    start_s = time.time() + 1.5
+    t0_ns = round(start_s * 1e9)
+    ros.add(_node(ros, rate_hz=300.0, sim_start_time_s=start_s))
+    assert ros.spin_until(lambda: len(got) > 300, 15.0)
+    stamps = [s for s, _ in got]
+    assert stamps[0] == t0_ns  # sample 0 is stamped sim_start_time_s
+    assert stamps == [t0_ns + round(k * 1e9 / 300.0) for k in range(len(stamps))]
+    # published once due, never ahead of its stamp (ROS time = system time here)
+    assert all(arrival >= stamp - 1_000_000 for stamp, arrival in got)
+
+
 @pytest.mark.parametrize(("name", "value", "words"), [
     ("rate_hz", 5000.0, "rate_hz"),
     ("backend", "serial", "backend"),
     ("sim_scenario", "moon", "sim_scenario"),
     ("board_file", "/nonexistent/board.yaml", "board_file"),
     ("frame_id", "", "frame_id"),
+    ("sim_truth_rate_hz", -1.0, "sim_truth_rate_hz"),
+    ("sim_start_time_s", time.time() - 30.0, "sim_start_time_s"),
 ])
 def test_bad_parameters_are_one_line_config_errors(ros: RosHarness, name: str, value: Any,
                                                    words: str) -> None:

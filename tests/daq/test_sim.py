@@ -230,3 +230,42 @@ def test_temperature_profiles() -> None:
     assert ch.air_c(np.array([600.0, 1200.0 + 300.0, 2400.0 + 600.0])) == pytest.approx(
         [60.0, 55.0, 50.0])
     _ = SimpleNamespace
+
+
+def test_sim_source_start_time_in_the_future_delays_the_first_sample(board: Board) -> None:
+    now = [10_000_000_000]
+    src = SimSource(_static(board, 300.0), monotonic_ns=lambda: now[0])
+    src.start(7_000_000_000, mono0_ns=now[0] + 2_000_000_000)  # sample 0 due in 2 s
+    assert src.now_ns() == now[0] and src.read() is None
+    now[0] += 1_999_999_999
+    assert src.read() is None
+    now[0] += 1
+    b = src.read()
+    assert b is not None and b.first_index == 0 and len(b) == 1
+    assert b.t_ns[0] == 7_000_000_000
+    now[0] += 1_000_000_000
+    n = 1
+    while (b := src.read()) is not None:
+        n += len(b)
+    assert n == 301
+
+
+def test_sim_source_generating_ahead_keeps_every_sample(board: Board) -> None:
+    """Blocks handed out by the paced source are exactly the board's samples, in order."""
+    traj = make_trajectory("gyrating", rest_s=0.2)
+    now = [0]
+    src = SimSource(SimBoard(board, traj.sample, 500.0, seed=4), max_block_s=0.1,
+                    monotonic_ns=lambda: now[0], gen_block_s=0.3)
+    src.start(0)
+    rng = np.random.default_rng(3)
+    got = []
+    for _ in range(200):
+        now[0] += int(rng.integers(1, 30_000_000))  # 1 … 30 ms between reads
+        while (b := src.read()) is not None:
+            got.append(b)
+    volts = np.concatenate([b.volts for b in got])
+    assert [b.first_index for b in got] == list(np.cumsum([0] + [len(b) for b in got[:-1]]))
+    ref = SimBoard(board, traj.sample, 500.0, seed=4).generate(len(volts))[1]
+    np.testing.assert_array_equal(volts, ref)
+    assert len(volts) == math.floor(now[0] * 500.0 / 1e9) + 1
+    assert src.stats().samples == len(volts)

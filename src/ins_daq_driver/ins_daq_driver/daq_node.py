@@ -197,7 +197,6 @@ class DaqNode(Node):
 
     def _start_source(self) -> None:
         ros_now_ns = self.get_clock().now().nanoseconds
-        mono_now_ns = time.monotonic_ns()
         start_s = self.values["sim_start_time_s"]
         if start_s <= 0.0:
             self.source.start(ros_now_ns)
@@ -214,7 +213,7 @@ class DaqNode(Node):
                 f"(more than {MAX_START_LAG_S:g} s): give a time ahead of the start, or 0.0"
             )
         # Sample 0 becomes due when the ROS clock reaches t0 (same instant on the monotonic clock).
-        self.source.start(t0_ns, mono0_ns=mono_now_ns + (t0_ns - ros_now_ns))
+        self.source.start(t0_ns, mono0_ns=self.source.now_ns() + (t0_ns - ros_now_ns))
 
     def _on_tick(self) -> None:
         while True:

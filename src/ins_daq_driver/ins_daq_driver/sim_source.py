@@ -302,6 +302,10 @@ class SimSource(DaqSource):
         self._t0_ns = int(t0_ns)
         self._mono0 = self._mono() if mono0_ns is None else int(mono0_ns)
 
+    def now_ns(self) -> int:
+        """The source's monotonic clock, ns (the clock ``start``'s ``mono0_ns`` refers to)."""
+        return self._mono()
+
     def due(self) -> int:
         """Samples that are due by now but not yet delivered."""
         if self._mono0 is None or self._stopped:
