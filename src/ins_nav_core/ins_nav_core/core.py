@@ -20,6 +20,16 @@ error state; an aiding update (GPS, zero velocity) computes an error-state corre
 ``ErrorModel.update`` and feeds it back with :meth:`NavCore.apply_correction`, without touching
 the mechanisation.
 
+Two entry points, one pipeline: :meth:`NavCore.add_imu` processes one sample in Python (the
+reference implementation); :meth:`NavCore.add_imu_block` processes arrays of samples and runs
+the navigating samples through the compiled loop of :mod:`ins_nav_core.kernel` (the same
+equations; ``tests/nav/test_kernel.py`` shows both give the same solution to 1e-9), handing
+every sample that needs a decision (initialisation, non-finite values, stamps going back, gaps)
+to the reference path. ``strapdown_node`` hands it the samples waiting in its queue, ``ins
+replay`` large blocks. While the compiled loop owns the solution, the Python attributes of the
+solution (position, mechanisation, righting loop, covariance cache) are brought up to date by
+:meth:`NavCore.sync`, which every public method that reads them calls.
+
 Units: SI, stamps in integer nanoseconds; vectors in ``imu_link`` (``_b``) or ENU (``_n``).
 """
 
@@ -30,6 +40,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
+from ins_nav_core import kernel as _k
 from ins_nav_core.alignment import AlignmentConfig, AlignmentResult, AlignmentWindow
 from ins_nav_core.attitude import Mat3, Quat, matrix_to_quat, quat_to_euler, quat_to_matrix
 from ins_nav_core.compensation import CompensationModel, TemperatureTracker
@@ -37,7 +51,7 @@ from ins_nav_core.errors_model import ErrorModel, ErrorModelConfig
 from ins_nav_core.mechanisation import Mechanisation, make_mechanisation
 from ins_nav_core.righting import Righting, RightingConfig
 
-__all__ = ["NavConfig", "NavCore", "NavOutput", "NavPhase"]
+__all__ = ["NavBlock", "NavConfig", "NavCore", "NavOutput", "NavPhase"]
 
 
 class NavPhase(enum.Enum):
@@ -133,6 +147,48 @@ class NavOutput:
     accel_cov: list[float]
 
 
+@dataclass(frozen=True, slots=True)
+class NavBlock:
+    """Solutions of a block of samples (:meth:`NavCore.add_imu_block`), row ``i`` for input ``i``.
+
+    ``valid[i]`` is False where the sample gave no solution (initialising, rejected). ``out``
+    columns: p_n 0:3, v_n 3:6, v_b 6:9, q_nb (w, x, y, z) 9:13, paper Euler angles 13:16,
+    bias-corrected rate 16:19, compensated specific force 19:22; ``cov`` columns: pose 6×6
+    0:36, twist 6×6 36:72, attitude 3×3 72:81, rate variance 81, acceleration variance 82.
+    """
+
+    t_ns: NDArray[np.int64]
+    valid: NDArray[np.bool_]
+    out: NDArray[np.float64]
+    cov: NDArray[np.float64]
+
+    def output(self, i: int) -> NavOutput:
+        """Row ``i`` as a :class:`NavOutput` (only where ``valid[i]``)."""
+        o = self.out[i].tolist()
+        c = self.cov[i].tolist()
+        rv, av = c[81], c[82]
+        return NavOutput(
+            int(self.t_ns[i]), (o[0], o[1], o[2]), (o[3], o[4], o[5]), (o[6], o[7], o[8]),
+            (o[9], o[10], o[11], o[12]), (o[13], o[14], o[15]), (o[16], o[17], o[18]),
+            (o[19], o[20], o[21]), c[0:36], c[36:72], c[72:81],
+            [rv, 0.0, 0.0, 0.0, rv, 0.0, 0.0, 0.0, rv],
+            [av, 0.0, 0.0, 0.0, av, 0.0, 0.0, 0.0, av],
+        )
+
+    def outputs(self) -> list[NavOutput]:
+        return [self.output(i) for i in np.flatnonzero(self.valid).tolist()]
+
+
+def _fill_row(o: NavOutput, out: NDArray[np.float64], cov: NDArray[np.float64]) -> None:
+    out[:] = (*o.pos_n_m, *o.vel_n_m_s, *o.vel_b_m_s, *o.quat_nb, *o.euler_rad,
+              *o.rate_b_rad_s, *o.accel_b_m_s2)
+    cov[0:36] = o.pose_cov
+    cov[36:72] = o.twist_cov
+    cov[72:81] = o.attitude_cov
+    cov[81] = o.rate_cov[0]
+    cov[82] = o.accel_cov[0]
+
+
 @dataclass
 class NavCounters:
     samples: int = 0
@@ -174,6 +230,12 @@ class NavCore:
         self.last_event = ""
         self._window: AlignmentWindow | None = None
         self._t_prev_ns: int | None = None
+        # The compiled loop's arrays (kernel.py); _k_live: they hold the solution now.
+        self._k_live = False
+        self._kst = np.zeros(_k.N_STATE)
+        self._kints = np.zeros(3, dtype=np.int64)
+        self._kinp = np.zeros(_k.N_INP)
+        self._kcfg = self._kernel_config()
         self._clear_solution()
 
     # ------------------------------------------------------------------ control
@@ -181,6 +243,7 @@ class NavCore:
         """Start an initialisation window at the next sample (the ``ins/initialize`` service)."""
         if self.phase is NavPhase.INITIALISING:
             return False, "an initialisation is already running"
+        self.sync()
         self._clear_solution()
         self.phase = NavPhase.INITIALISING
         self._window = None
@@ -188,6 +251,7 @@ class NavCore:
 
     def reset(self) -> None:
         """Drop the solution and wait for a new initialisation (the ``ins/reset`` service)."""
+        self.sync()
         self._clear_solution()
         self.phase = NavPhase.WAITING
         self._window = None
@@ -215,6 +279,8 @@ class NavCore:
         self, t_ns: int, ax: float, ay: float, az: float, wx: float, wy: float, wz: float
     ) -> NavOutput | None:
         """Process one sample; returns the solution, or None while not navigating."""
+        if self._k_live:
+            self.sync()
         self.counters.samples += 1
         if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
                 and math.isfinite(wx) and math.isfinite(wy) and math.isfinite(wz)):
@@ -242,6 +308,7 @@ class NavCore:
     # ------------------------------------------------------------------ aiding hook
     def apply_correction(self, dx: list[float]) -> None:
         """Feed back an error-state correction (true − estimated, see errors_model)."""
+        self.sync()
         self._p = [self._p[i] + dx[i] for i in range(3)]
         self._v = [self._v[i] + dx[3 + i] for i in range(3)]
         px, py, pz = dx[6], dx[7], dx[8]
@@ -399,6 +466,7 @@ class NavCore:
     # ------------------------------------------------------------------ views
     @property
     def near_singularity(self) -> bool:
+        self.sync()
         return self.mech.near_singularity
 
     @property
@@ -407,6 +475,7 @@ class NavCore:
 
     def status(self) -> dict[str, object]:
         """Key figures for ``/diagnostics`` (all plain values)."""
+        self.sync()
         c = self.counters
         res = self.last_init
         return {
@@ -431,4 +500,140 @@ class NavCore:
         }
 
     def quat_matrix(self) -> Mat3:
+        self.sync()
         return quat_to_matrix(self.mech.quat())
+
+    # ------------------------------------------------------------------ blocks (compiled loop)
+    def add_imu_block(self, t_ns: NDArray[np.int64], imu: NDArray[np.float64]) -> NavBlock:
+        """Process samples ``t_ns`` (N,) with ``imu`` (N, 6) = (ax, ay, az, wx, wy, wz), in order.
+
+        The same solution as N calls of :meth:`add_imu`; navigating samples run compiled.
+        """
+        t_ns = np.ascontiguousarray(t_ns, dtype=np.int64)
+        imu = np.ascontiguousarray(imu, dtype=np.float64)
+        n = len(t_ns)
+        out = np.empty((n, _k.N_OUT))
+        cov = np.empty((n, _k.N_COV))
+        valid = np.zeros(n, dtype=np.bool_)
+        i = 0
+        while i < n:
+            if self.phase is NavPhase.NAVIGATING:
+                if not self._k_live:
+                    self._push()
+                j = _k.navigate_block(t_ns, imu, self._kst, self._kints, self._kernel_inputs(),
+                                      self._kcfg, self.errors.P, out, cov, i)
+                if j > i:
+                    valid[i:j] = True
+                    self.counters.samples += j - i
+                    self.counters.outputs += j - i
+                    self._t_prev_ns = int(t_ns[j - 1])
+                    i = j
+                    if i >= n:
+                        break
+            row = imu[i].tolist()
+            o = self.add_imu(int(t_ns[i]), row[0], row[1], row[2], row[3], row[4], row[5])
+            if o is not None:
+                _fill_row(o, out[i], cov[i])
+                valid[i] = True
+            i += 1
+        return NavBlock(t_ns, valid, out, cov)
+
+    def sync(self) -> None:
+        """Bring the Python attributes of the solution up to date with the compiled loop."""
+        if not self._k_live:
+            return
+        self._k_live = False
+        st = self._kst.tolist()
+        self._p = st[_k.S_P:_k.S_P + 3]
+        self._v = st[_k.S_V:_k.S_V + 3]
+        self._a_prev = tuple(st[_k.S_APREV:_k.S_APREV + 3])  # type: ignore[assignment]
+        self._w_prev = tuple(st[_k.S_WPREV:_k.S_WPREV + 3])  # type: ignore[assignment]
+        r = self.righting
+        r.bias_rad_s = st[_k.S_RBIAS:_k.S_RBIAS + 3]
+        r._holdoff_left_s = st[_k.S_HOLDOFF]
+        r.gated_for_s = st[_k.S_GATED]
+        r.active = st[_k.S_ACTIVE] != 0.0
+        r.error_rad = tuple(st[_k.S_ERR:_k.S_ERR + 3])  # type: ignore[assignment]
+        m: Any = self.mech
+        c = tuple(st[_k.S_C:_k.S_C + 9])
+        if self.mech.name == "euler":
+            m.alpha, m.beta, m.gamma = st[_k.S_EUL:_k.S_EUL + 3]
+            m.near_singularity = st[_k.S_NEARSING] != 0.0
+        else:
+            m.q = tuple(st[_k.S_QUAT:_k.S_QUAT + 4])
+        m._c = c
+        self._cov_dt = st[_k.S_COVDT]
+        if st[_k.S_HASCOV] != 0.0:
+            cv = st[_k.S_COV:_k.S_COV + _k.N_COV]
+            rv, av = cv[81], cv[82]
+            self._cov_cache = (cv[0:36], cv[36:72], cv[72:81],
+                               [rv, 0.0, 0.0, 0.0, rv, 0.0, 0.0, 0.0, rv],
+                               [av, 0.0, 0.0, 0.0, av, 0.0, 0.0, 0.0, av])
+        else:
+            self._cov_cache = None
+        self._t_prev_ns = int(self._kints[_k.I_TPREV])
+
+    def _push(self) -> None:
+        """Hand the solution to the compiled loop (it owns it until :meth:`sync`)."""
+        st = self._kst
+        st[_k.S_P:_k.S_P + 3] = self._p
+        st[_k.S_V:_k.S_V + 3] = self._v
+        st[_k.S_APREV:_k.S_APREV + 3] = self._a_prev
+        st[_k.S_WPREV:_k.S_WPREV + 3] = self._w_prev
+        r = self.righting
+        st[_k.S_RBIAS:_k.S_RBIAS + 3] = r.bias_rad_s
+        st[_k.S_HOLDOFF] = r._holdoff_left_s
+        st[_k.S_GATED] = r.gated_for_s
+        st[_k.S_ACTIVE] = 1.0 if r.active else 0.0
+        st[_k.S_ERR:_k.S_ERR + 3] = r.error_rad
+        m: Any = self.mech
+        if self.mech.name == "euler":
+            st[_k.S_EUL:_k.S_EUL + 3] = (m.alpha, m.beta, m.gamma)
+            st[_k.S_NEARSING] = 1.0 if m.near_singularity else 0.0
+        else:
+            st[_k.S_QUAT:_k.S_QUAT + 4] = m.q
+        st[_k.S_C:_k.S_C + 9] = self.mech.matrix()
+        st[_k.S_COVDT] = self._cov_dt
+        cache = self._cov_cache
+        st[_k.S_HASCOV] = 0.0 if cache is None else 1.0
+        if cache is not None:
+            st[_k.S_COV:_k.S_COV + 36] = cache[0]
+            st[_k.S_COV + 36:_k.S_COV + 72] = cache[1]
+            st[_k.S_COV + 72:_k.S_COV + 81] = cache[2]
+            st[_k.S_COV + 81] = cache[3][0]
+            st[_k.S_COV + 82] = cache[4][0]
+        assert self._t_prev_ns is not None  # navigating
+        self._kints[_k.I_TPREV] = self._t_prev_ns
+        self._k_live = True
+
+    def _kernel_inputs(self) -> NDArray[np.float64]:
+        """The Python-owned inputs of the compiled loop, packed for this call."""
+        inp = self._kinp
+        ab, gb, k = self._accel_bias, self._rate_bias, self._comp
+        inp[0], inp[1], inp[2] = ab
+        inp[3], inp[4], inp[5] = gb
+        inp[6], inp[7], inp[8], inp[9], inp[10], inp[11] = k
+        inp[_k.I_COMPON] = 0.0 if self._comp_ref is None else 1.0
+        inp[_k.I_RIGHTING] = 1.0 if self.righting.enabled else 0.0
+        tt = self.temperature.t_ns
+        ints = self._kints
+        ints[_k.I_HASTEMP] = 0 if tt is None else 1
+        ints[_k.I_TTEMP] = 0 if tt is None else tt
+        return inp
+
+    def _kernel_config(self) -> NDArray[np.float64]:
+        cfg, rc, ec = self.config, self.config.righting_config, self.config.errors
+        c = np.zeros(_k.N_CFG)
+        c[_k.C_G] = cfg.gravity_m_s2
+        c[_k.C_KP], c[_k.C_KI] = rc.c_reg_phi, rc.c_reg_omega
+        c[_k.C_AGATE], c[_k.C_RGATE] = rc.accel_gate_m_s2, rc.rate_gate_rad_s
+        c[_k.C_HOLD], c[_k.C_MAXB] = rc.holdoff_s, rc.max_bias_rad_s
+        c[_k.C_GAP], c[_k.C_TTIMEOUT] = cfg.gap_threshold_s, cfg.temperature_timeout_s
+        c[_k.C_COVINT] = cfg.covariance_interval_s
+        c[_k.C_COSLIM] = math.cos(math.radians(cfg.singular_pitch_deg))
+        c[_k.C_PSI0] = self.psi0
+        c[_k.C_MECH] = 0.0 if cfg.mechanisation == "euler" else 1.0
+        c[_k.C_AND], c[_k.C_GND] = ec.accel_noise_density, ec.gyro_noise_density
+        c[_k.C_ABSD], c[_k.C_GBSD] = ec.accel_bias_stddev_m_s2, ec.gyro_bias_stddev_rad_s
+        c[_k.C_ABW], c[_k.C_GBW] = ec.accel_bias_walk, ec.gyro_bias_walk
+        return c
