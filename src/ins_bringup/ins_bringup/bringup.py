@@ -21,6 +21,7 @@ import sys
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 from types import FrameType
 
@@ -38,6 +39,9 @@ __all__ = [
     "running_graph",
     "sim_receiver",
 ]
+
+#: Delay from starting the simulated graph to simulated t = 0 (nodes start and discover), s.
+SIM_START_DELAY_S = 3.0
 
 NODES = {
     "daq_node": ("ins_daq_driver", "daq_node", "daq_node.yaml"),
@@ -73,8 +77,12 @@ def _node_spec(key: str, opts: BringupOptions, fixed: dict[str, str]) -> NodeSpe
     )
 
 
-def graph_specs(opts: BringupOptions, gps_port: str | None) -> list[NodeSpec]:
-    """Specs in start order: recorder first (so it stops last and keeps everything)."""
+def graph_specs(opts: BringupOptions, gps_port: str | None,
+                sim_start_time_s: float = 0.0) -> list[NodeSpec]:
+    """Specs in start order: recorder first (so it stops last and keeps everything).
+
+    ``sim_start_time_s``: ROS time of simulated t = 0 for the simulated board (0: its start).
+    """
     specs: list[NodeSpec] = []
     if opts.record is not None:
         from ins_bag.graph_topics import record_type_args  # subscribe before data flows
@@ -85,6 +93,8 @@ def graph_specs(opts: BringupOptions, gps_port: str | None) -> list[NodeSpec]:
     daq: dict[str, str] = {"backend": "nidaqmx" if opts.hardware else "sim"}
     if not opts.hardware:
         daq.update({"sim_scenario": opts.scenario, "sim_seed": str(opts.seed)})
+        if sim_start_time_s > 0.0:
+            daq["sim_start_time_s"] = repr(float(sim_start_time_s))
     specs.append(_node_spec("daq_node", opts, daq))
     if opts.gps and gps_port is not None:
         gps = {"port": gps_port}
@@ -96,15 +106,23 @@ def graph_specs(opts: BringupOptions, gps_port: str | None) -> list[NodeSpec]:
 
 
 @contextlib.contextmanager
-def sim_receiver(opts: BringupOptions, link: Path) -> Iterator[str | None]:
-    """The simulated receiver on a pty for the scenario (or nothing on hardware / no GPS)."""
+def sim_receiver(opts: BringupOptions, link: Path, start_time_s: float) -> Iterator[str | None]:
+    """The simulated receiver on a pty for the scenario (or nothing on hardware / no GPS).
+
+    Its simulated time 0 is the wall-clock instant ``start_time_s`` (the ROS time at which the
+    simulated board starts too), and its UTC starts there, so both simulators share one
+    timeline and the receiver's time agrees with the stamps.
+    """
     if opts.hardware or not opts.gps:
         yield opts.port
         return
     from ins_gps_bridge.sim_receiver import SimReceiverConfig, start_sim_receiver
 
     traj = make_trajectory(opts.scenario)
-    rx, path = start_sim_receiver(traj, link=link, config=SimReceiverConfig(seed=opts.seed))
+    t0_monotonic = time.monotonic() + (start_time_s - time.time())
+    config = SimReceiverConfig(seed=opts.seed,
+                               start_utc=datetime.fromtimestamp(start_time_s, UTC))
+    rx, path = start_sim_receiver(traj, link=link, config=config, t0_monotonic=t0_monotonic)
     try:
         yield path
     finally:
@@ -115,13 +133,17 @@ def sim_receiver(opts: BringupOptions, link: Path) -> Iterator[str | None]:
 def running_graph(opts: BringupOptions, work_dir: Path) -> Iterator[Graph]:
     """Start everything; on exit stop the nodes in reverse order and the simulated receiver."""
     work_dir.mkdir(parents=True, exist_ok=True)
-    with sim_receiver(opts, work_dir / "gps_pty") as port:
+    # Simulated t = 0 a moment from now, when every node is up (ROS time is wall time here).
+    start_time_s = 0.0 if opts.hardware else time.time() + SIM_START_DELAY_S
+    with sim_receiver(opts, work_dir / "gps_pty", start_time_s) as port:
         graph = Graph(log_dir=opts.log_dir or work_dir / "logs")
         try:
-            for spec in graph_specs(opts, port):
+            for spec in graph_specs(opts, port, start_time_s):
                 graph.start(spec)
-                if spec.name == "recorder":
-                    time.sleep(1.0)  # let the recorder discover the topics before data flows
+                if spec.name == "recorder" and opts.hardware:
+                    # Data flows as soon as the card starts: let the recorder subscribe first.
+                    # (The simulated board starts at start_time_s, well after that.)
+                    time.sleep(1.0)
             yield graph
         finally:
             codes = graph.stop_all()

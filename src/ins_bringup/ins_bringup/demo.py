@@ -11,6 +11,7 @@ and a PNG of attitude, velocity, position and temperature against truth.
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
 import threading
 import time
@@ -18,7 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from ins_bringup import bringup, report
-from ins_bringup.summary import drift_rows, format_table
+from ins_bringup.graph import executable_path
+from ins_bringup.summary import drift_rows, format_comparison, format_table
 from ins_common.config import config_path, load_node_params
 from ins_common.errors import InsError
 from ins_sim.trajectory import SCENARIOS
@@ -35,6 +37,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--output", type=Path, default=Path("out/demo"),
                    help="directory for the bag, the plot and the logs (default out/demo)")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation")
+    p.add_argument("--no-replay", action="store_true",
+                   help="skip the offline comparison of other configurations")
     bringup.add_arguments(p, demo=True)
 
 
@@ -98,10 +102,10 @@ def run(args: argparse.Namespace) -> int:
     init_s = float(opts.params.get("strapdown_node", {}).get(
         "init_duration_s",
         load_node_params(config_path("ins_nav_core", "strapdown_node.yaml"))["init_duration_s"]))
-    total = init_s + args.duration
+    total = bringup.SIM_START_DELAY_S + init_s + args.duration
     print(f"ins demo: scenario {args.scenario}: {init_s:g} s initialisation at rest, then "
           f"{args.duration:g} s of navigation; recording {bag}", flush=True)
-    progress = _Progress(init_s)
+    progress = _Progress(bringup.SIM_START_DELAY_S + init_s)
     interrupted = False
     tty = sys.stdout.isatty()
     try:
@@ -132,8 +136,39 @@ def run(args: argparse.Namespace) -> int:
         raise InsError(f"no navigation output was recorded; see the logs in {opts.log_dir}")
     print(f"ins demo: {len(data.t_s)} odometry messages over {data.t_s[-1]:.1f} s of navigation")
     truth = "the simulated truth" if rec.has_truth else "a board at rest"
-    print(format_table(drift_rows(data), f"Drift against {truth} ({args.scenario})"))
+    live_rows = drift_rows(data)
+    print(format_table(live_rows, f"Drift of the live run against {truth} ({args.scenario}, "
+                                  "config/ defaults)"))
     png = report.plot_recording(rec, bag.with_suffix(".png"),
                                 title=f"ins demo: {args.scenario}")
-    print(f"bag:  {bag}\nplot: {png}\nlook again later with: ins report {bag}")
+    if not interrupted and not args.no_replay:
+        runs = [("live: euler + righting (config/)", live_rows)]
+        for label, name, sets in REPLAYS:
+            out_bag = out / f"replay_{name}.mcap"
+            _replay(bag, out_bag, sets)
+            runs.append((f"replay: {label}",
+                         drift_rows(report.run_data(report.load_recording(out_bag,
+                                                                          truth_from=bag)))))
+        print()
+        print(format_comparison(runs, "The same run, other configurations (ins replay of the "
+                                      "recorded IMU data), against the paper:"))
+    print(f"\nbag:  {bag}\nplot: {png}\nlook again later with: ins report {bag}")
     return 130 if interrupted else 0
+
+
+# Configurations replayed offline over the recorded IMU data (label, file name, --set items).
+REPLAYS: list[tuple[str, str, list[str]]] = [
+    ("euler, righting off (paper, unregulated)", "unregulated", ["righting=false"]),
+    ("quaternion + compensation + fast righting", "quaternion",
+     ["mechanisation=quaternion", "compensation=true", "c_reg_phi=1.0", "c_reg_omega=0.25"]),
+]
+
+
+def _replay(bag: Path, out_bag: Path, sets: list[str]) -> None:
+    cmd = [str(executable_path("ins_bringup", "ins")), "replay", str(bag), "-o", str(out_bag),
+           "--overwrite", "--progress", "never"]
+    for s in sets:
+        cmd += ["--set", s]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    if res.returncode != 0:
+        raise InsError(f"ins replay failed: {res.stderr.strip().splitlines()[-1:]}")

@@ -85,43 +85,64 @@ def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
 
 
-def load_recording(path: Path, initial_heading_deg: float = 90.0) -> Recording:
-    """Read the topics of :data:`TOPICS` from an MCAP bag (an unreadable bag is an error)."""
+def load_recording(path: Path, initial_heading_deg: float = 90.0,
+                   truth_from: Path | None = None) -> Recording:
+    """Read the topics of :data:`TOPICS` from an MCAP bag (an unreadable bag is an error).
+
+    ``truth_from``: another bag to take ``sim/truth``, ``imu/temperature`` and ``gps/fix`` from
+    (e.g. the input of ``ins replay``, whose output holds only the navigation topics).
+    """
     from mcap.exceptions import McapError
     from mcap_ros2.reader import read_ros2_messages
 
-    if not path.is_file():
-        raise InsError(f"no such bag: {path}")
+    for p in (path, truth_from):
+        if p is not None and not p.is_file():
+            raise InsError(f"no such bag: {p}")
     series = {t: _Series() for t in TOPICS}
     quats = _Series()
     truth_quats = _Series()
-    try:
-        wanted = [*TOPICS, *("/" + t for t in TOPICS)]
-        for m in read_ros2_messages(str(path), topics=wanted):
-            topic = m.channel.topic.lstrip("/")
-            msg = m.ros_msg
-            t = _stamp(msg)
-            if topic in ("ins/odom", "sim/truth"):
-                p, o = msg.pose.pose.position, msg.pose.pose.orientation
-                lin = msg.twist.twist.linear
-                series[topic].t.append(t)
-                series[topic].v.append((p.x, p.y, p.z, lin.x, lin.y, lin.z))
-                (quats if topic == "ins/odom" else truth_quats).t.append(t)
-                (quats if topic == "ins/odom" else truth_quats).v.append((o.x, o.y, o.z, o.w))
-            elif topic == "ins/attitude":
-                series[topic].t.append(t)
-                series[topic].v.append((msg.vector.x, msg.vector.y, msg.vector.z))
-            elif topic == "imu/temperature":
-                series[topic].t.append(t)
-                series[topic].v.append((msg.temperature,))
-            elif (topic == "gps/fix" and msg.status.status >= 0
-                  and math.isfinite(msg.latitude)):
-                series[topic].t.append(t)
-                series[topic].v.append((msg.latitude, msg.longitude, msg.altitude))
-    except (McapError, OSError, ValueError, KeyError) as exc:
-        raise InsError(f"cannot read {path}: {exc} (a recording cut short can be repaired "
-                       "with: ins recover BAG -o FIXED.mcap)") from None
+    nav_topics = ("ins/odom", "ins/attitude")
+    sources: list[tuple[Path, tuple[str, ...]]] = [(path, TOPICS)]
+    if truth_from is not None:
+        sources = [(path, nav_topics),
+                   (truth_from, tuple(t for t in TOPICS if t not in nav_topics))]
+    for src, topics in sources:
+        try:
+            _read_topics(read_ros2_messages, src, topics, series, quats, truth_quats)
+        except (McapError, OSError, ValueError, KeyError) as exc:
+            raise InsError(f"cannot read {src}: {exc} (a recording cut short can be repaired "
+                           "with: ins recover BAG -o FIXED.mcap)") from None
+    return _recording(series, quats, truth_quats, initial_heading_deg)
 
+
+def _read_topics(read: Any, path: Path, topics: tuple[str, ...], series: dict[str, _Series],
+                 quats: _Series, truth_quats: _Series) -> None:
+    wanted = [*topics, *("/" + t for t in topics)]
+    for m in read(str(path), topics=wanted):
+        topic = m.channel.topic.lstrip("/")
+        msg = m.ros_msg
+        t = _stamp(msg)
+        if topic in ("ins/odom", "sim/truth"):
+            p, o = msg.pose.pose.position, msg.pose.pose.orientation
+            lin = msg.twist.twist.linear
+            series[topic].t.append(t)
+            series[topic].v.append((p.x, p.y, p.z, lin.x, lin.y, lin.z))
+            (quats if topic == "ins/odom" else truth_quats).t.append(t)
+            (quats if topic == "ins/odom" else truth_quats).v.append((o.x, o.y, o.z, o.w))
+        elif topic == "ins/attitude":
+            series[topic].t.append(t)
+            series[topic].v.append((msg.vector.x, msg.vector.y, msg.vector.z))
+        elif topic == "imu/temperature":
+            series[topic].t.append(t)
+            series[topic].v.append((msg.temperature,))
+        elif (topic == "gps/fix" and msg.status.status >= 0
+              and math.isfinite(msg.latitude)):
+            series[topic].t.append(t)
+            series[topic].v.append((msg.latitude, msg.longitude, msg.altitude))
+
+
+def _recording(series: dict[str, _Series], quats: _Series, truth_quats: _Series,
+               initial_heading_deg: float) -> Recording:
     def vec(name: str, cols: int) -> tuple[Array, Array]:
         t, v = series[name].arrays()
         return t, (v if len(t) else np.zeros((0, cols)))
@@ -199,7 +220,10 @@ def plot_recording(rec: Recording, path: Path, title: str = "") -> Path:
     if len(rec.gps_t) > 1 and len(data.t_s):
         from ins_sim.geodesy import geodetic_to_enu
 
-        origin = (float(rec.gps_llh[0, 0]), float(rec.gps_llh[0, 1]), float(rec.gps_llh[0, 2]))
+        # The navigation's origin is where it initialised: average the fixes taken before.
+        before = rec.gps_llh[rec.gps_t <= t0] if np.any(rec.gps_t <= t0) else rec.gps_llh[:1]
+        mean = before.mean(axis=0)
+        origin = (float(mean[0]), float(mean[1]), float(mean[2]))
         enu = np.asarray(geodetic_to_enu(rec.gps_llh[:, 0], rec.gps_llh[:, 1],
                                          rec.gps_llh[:, 2], origin))
         for i, c in enumerate(colors[:2]):
@@ -207,7 +231,13 @@ def plot_recording(rec: Recording, path: Path, title: str = "") -> Path:
                          label=f"{'EN'[i]} GPS")
         axes[2].legend(ncol=4, fontsize=8, loc="upper left")
     if len(rec.temp_t):
-        axes[3].plot(rec.temp_t - t0, rec.temp_c, color="tab:orange")
+        axes[3].plot(rec.temp_t - t0, rec.temp_c, color="tab:orange", lw=0.5, alpha=0.35,
+                     label="samples (12-bit steps)")
+        n = max(1, round(len(rec.temp_t) / max(rec.temp_t[-1] - rec.temp_t[0], 1e-9)))
+        if len(rec.temp_c) > n:
+            mean = np.convolve(rec.temp_c, np.ones(n) / n, mode="valid")
+            axes[3].plot(rec.temp_t[n - 1:] - t0, mean, color="tab:orange", label="1 s mean")
+        axes[3].legend(fontsize=8, loc="upper left")
     axes[3].set_ylabel("board temperature [°C]")
     axes[3].set_xlabel("time since start of navigation [s]")
     axes[3].grid(True, alpha=0.3)

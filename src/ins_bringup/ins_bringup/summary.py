@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DriftRow", "RunData", "drift_rows", "format_table", "tilt_error_rad"]
+__all__ = ["DriftRow", "RunData", "drift_rows", "format_comparison", "format_table",
+           "tilt_error_rad"]
 
 Array = NDArray[np.float64]
 
@@ -134,5 +135,47 @@ def format_table(rows: list[DriftRow], title: str, with_paper: bool = True) -> s
         out.append("  " + "  ".join(c.ljust(w) if j == 0 else c.rjust(w)
                                     for j, (c, w) in enumerate(zip(row, widths, strict=True))))
         if k == 0:
+            out.append("  " + "  ".join("-" * w for w in widths))
+    return "\n".join(out)
+
+
+# Paper reference rows for the comparison table (300 Hz column of Tables 4 and 5).
+PAPER_ROWS: list[tuple[str, dict[str, str]]] = [
+    ("paper Table 4 (unregulated, static)",
+     {"tilt30": "2.0°", "tilt60": "5.0°", "head30": "0.5°", "head60": "1.1°"}),
+    ("paper Table 5 (regulated, static)", {"pos30": "8 m", "pos60": "40 m"}),
+]
+
+
+def format_comparison(runs: list[tuple[str, list[DriftRow]]], title: str) -> str:
+    """One line per configuration (and the paper's rows): tilt, heading and horizontal
+    position error at 30 s and 60 s."""
+    head = ["configuration", "tilt 30 s", "tilt 60 s", "heading 30 s", "heading 60 s",
+            "position 30 s", "position 60 s"]
+    keys = ["tilt30", "tilt60", "head30", "head60", "pos30", "pos60"]
+    table = [head]
+    for name, ref in PAPER_ROWS:
+        table.append([name, *[ref.get(k, "–") for k in keys]])
+    for name, rows in runs:
+        by_t = {r.at_s: r for r in rows}
+        cells = [name]
+        for key in keys:
+            at = 30.0 if key.endswith("30") else 60.0
+            r = by_t.get(at)
+            if r is None:
+                cells.append("–")
+            elif key.startswith("tilt"):
+                cells.append(f"{r.tilt_deg:.2f}°")
+            elif key.startswith("head"):
+                cells.append(f"{abs(r.heading_deg):.2f}°")
+            else:
+                cells.append(f"{r.horiz_m:.1f} m")
+        table.append(cells)
+    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
+    out = [title]
+    for k, row in enumerate(table):
+        out.append("  " + "  ".join(c.ljust(w) if j == 0 else c.rjust(w)
+                                    for j, (c, w) in enumerate(zip(row, widths, strict=True))))
+        if k == 0 or k == len(PAPER_ROWS):
             out.append("  " + "  ".join("-" * w for w in widths))
     return "\n".join(out)
