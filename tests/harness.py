@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
-import signal
 import subprocess
 import time
 from collections.abc import Callable, Sequence
@@ -99,22 +97,9 @@ class ProcessManager:
 
     def stop(self, proc: ManagedProcess, timeout_s: float = 10.0) -> int:
         """SIGINT, then SIGTERM, then SIGKILL to the process group we created; reaps it."""
-        if proc.popen.poll() is None:
-            for sig, wait in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 3.0),
-                              (signal.SIGKILL, 3.0)):
-                try:
-                    os.killpg(proc.popen.pid, sig)
-                except ProcessLookupError:
-                    break
-                try:
-                    proc.popen.wait(timeout=wait)
-                    break
-                except subprocess.TimeoutExpired:
-                    continue
-        rc = proc.popen.wait()
-        # Anything left in the group (children of the child) is ours too.
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.popen.pid, signal.SIGKILL)
+        from ins_bringup.graph import stop_process_group
+
+        rc = stop_process_group(proc.popen, timeout_s)
         if proc._log is not None and not proc._log.closed:
             proc._log.close()
         return rc

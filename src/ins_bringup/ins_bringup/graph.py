@@ -26,7 +26,7 @@ from typing import IO
 from ins_common.config import share_dir
 from ins_common.errors import InsError
 
-__all__ = ["Graph", "NodeProcess", "NodeSpec", "executable_path"]
+__all__ = ["Graph", "NodeProcess", "NodeSpec", "executable_path", "stop_process_group"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -39,6 +39,30 @@ def executable_path(package: str, executable: str) -> Path:
         raise InsError(f"executable {package}/{executable} not found at {path}: build ros2_ws "
                        "(bash scripts/setup.sh)")
     return path
+
+
+def stop_process_group(popen: subprocess.Popen[bytes], timeout_s: float = 10.0) -> int:
+    """Stop a child started in its own process group and reap it; returns its exit code.
+
+    SIGINT (a node's clean shutdown), then SIGTERM, then SIGKILL, each to the whole group, with
+    bounded waits; whatever is left in the group afterwards (children of the child) is killed.
+    """
+    if popen.poll() is None:
+        for sig, wait in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 3.0),
+                          (signal.SIGKILL, 3.0)):
+            try:
+                os.killpg(popen.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                popen.wait(timeout=wait)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+    rc = popen.wait()
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(popen.pid, signal.SIGKILL)
+    return rc
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
@@ -140,19 +164,7 @@ class Graph:
 
     @staticmethod
     def stop(proc: NodeProcess, timeout_s: float = 10.0) -> int:
-        if proc.alive():
-            for sig, wait in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 3.0),
-                              (signal.SIGKILL, 3.0)):
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.popen.pid, sig)
-                try:
-                    proc.popen.wait(timeout=wait)
-                    break
-                except subprocess.TimeoutExpired:
-                    continue
-        rc = proc.popen.wait()
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.popen.pid, signal.SIGKILL)
+        rc = stop_process_group(proc.popen, timeout_s)
         if proc.log is not None and not proc.log.closed:
             proc.log.close()
         return rc
