@@ -11,7 +11,10 @@ With ``backend: sim`` it also publishes ``sim/truth`` (nav_msgs/Odometry, ``odom
 IMU sample instants and with those samples' stamps (see ``sim_truth``).
 
 A timer (``publish_period_s``) takes every sample the source has made available and publishes
-them in a batch; stamps are the sample clock (``t0 + n / rate``), never the publish time.
+them in a batch; stamps are the sample clock (``t0 + n / rate``), never the publish time. A
+batch is serialised at once (``cdr.BatchEncoder``, byte-identical to rclpy's serialisation of
+the same messages) and published as serialised messages: per sample only the publish calls are
+left in Python.
 
 Time origin: ``t0`` is the ROS time at start, or, for the simulated board,
 ``sim_start_time_s`` when it is set (> 0): simulated time t = 0 is then that ROS time (epoch
@@ -25,6 +28,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +36,7 @@ import numpy as np
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, Temperature
 from std_msgs.msg import String
 
@@ -42,6 +47,7 @@ from ins_common.ros.params import Param, declare_parameters
 from ins_common.ros.qos import depth_for, reliable
 from ins_common.ros.runner import run_node
 from ins_daq_driver.board import CHANNEL_NAMES, Board, load_board
+from ins_daq_driver.cdr import BatchEncoder, locate
 from ins_daq_driver.sim_source import SimSource
 from ins_daq_driver.sim_truth import TruthBlock, TruthTap
 from ins_daq_driver.source import DaqBlock, DaqSource
@@ -106,6 +112,102 @@ def resolve_board_file(name: str) -> Path:
     return config_path(PACKAGE, name)
 
 
+Setter = Callable[[Any, Any], None]
+
+
+def batch_encoder(make: Callable[[], Any], fields: dict[str, tuple[Setter, Any, str, int]]
+                  ) -> BatchEncoder:
+    """A :class:`BatchEncoder` for the messages ``make()`` returns, whose fields ``name`` are
+    set by ``setter(msg, value)``; ``value`` is a sentinel used to find the field's offset (for
+    a vector, its first component: the others follow it, ``count`` values of ``dtype``)."""
+    template = serialize_message(make())
+    marked: dict[str, bytes] = {}
+    sentinels: dict[str, bytes] = {}
+    for name, (setter, value, dtype, _count) in fields.items():
+        msg = make()
+        setter(msg, value)
+        marked[name] = serialize_message(msg)
+        sentinels[name] = np.array(value, dtype=dtype).tobytes()
+    offsets = locate(template, marked, sentinels)
+    return BatchEncoder(template, {name: (offsets[name], dtype, count)
+                                   for name, (_s, _v, dtype, count) in fields.items()})
+
+
+def _set_sec(m: Any, v: Any) -> None:
+    m.header.stamp.sec = v
+
+
+def _set_nanosec(m: Any, v: Any) -> None:
+    m.header.stamp.nanosec = v
+
+
+def _stamp_fields() -> dict[str, tuple[Setter, Any, str, int]]:
+    # Sentinels: values that occur nowhere else in the message.
+    return {"sec": (_set_sec, 0x5A3C1E0F, "<i4", 1),
+            "nanosec": (_set_nanosec, 987_654_321, "<u4", 1)}
+
+
+def imu_encoder(frame_id: str, accel_var: float, rate_var: float) -> BatchEncoder:
+    """``imu/data_raw`` batches: fields sec, nanosec, accel (3), rate (3)."""
+
+    def make() -> Imu:
+        m = Imu()
+        m.header.frame_id = frame_id
+        m.orientation.w = 1.0
+        m.orientation_covariance[0] = -1.0
+        for i in (0, 4, 8):
+            m.linear_acceleration_covariance[i] = accel_var
+            m.angular_velocity_covariance[i] = rate_var
+        return m
+
+    def set_accel(m: Any, v: Any) -> None:
+        m.linear_acceleration.x = v
+
+    def set_rate(m: Any, v: Any) -> None:
+        m.angular_velocity.x = v
+
+    return batch_encoder(make, {**_stamp_fields(), "accel": (set_accel, 1.234567e-201, "<f8", 3),
+                                "rate": (set_rate, 7.654321e-203, "<f8", 3)})
+
+
+def temperature_encoder(frame_id: str, variance: float) -> BatchEncoder:
+    """``imu/temperature`` batches: fields sec, nanosec, temperature."""
+
+    def make() -> Temperature:
+        m = Temperature()
+        m.header.frame_id = frame_id
+        m.variance = variance
+        return m
+
+    def set_temp(m: Any, v: Any) -> None:
+        m.temperature = v
+
+    return batch_encoder(make, {**_stamp_fields(),
+                                "temperature": (set_temp, 3.14159e-205, "<f8", 1)})
+
+
+def truth_encoder() -> BatchEncoder:
+    """``sim/truth`` batches (Odometry odom → base_link, covariances zero: truth is exact):
+    fields sec, nanosec, pose (position x, y, z and orientation x, y, z, w), twist (linear,
+    angular)."""
+
+    def make() -> Odometry:
+        m = Odometry()
+        m.header.frame_id = "odom"
+        m.child_frame_id = "base_link"
+        m.pose.pose.orientation.w = 1.0
+        return m
+
+    def set_pose(m: Any, v: Any) -> None:
+        m.pose.pose.position.x = v
+
+    def set_twist(m: Any, v: Any) -> None:
+        m.twist.twist.linear.x = v
+
+    return batch_encoder(make, {**_stamp_fields(), "pose": (set_pose, 1.234567e-201, "<f8", 7),
+                                "twist": (set_twist, 7.654321e-203, "<f8", 6)})
+
+
 def make_source(values: dict[str, Any], board: Board) -> DaqSource:
     """Build the configured backend (pure construction; the NI driver is opened at start)."""
     if values["backend"] == "sim":
@@ -154,19 +256,13 @@ class DaqNode(Node):
         self.pub_cal.publish(String(data=self.board.source_text))
         self.diag = DiagnosticsPublisher(self, hardware_id=f"{v['backend']}:{self.board.board_id}")
 
-        # Reused messages: publish() serialises at once, so only the changing fields are set.
-        self._imu = Imu()
-        self._imu.header.frame_id = v["frame_id"]
-        self._imu.orientation.w = 1.0
-        self._imu.orientation_covariance[0] = -1.0
-        va = v["linear_acceleration_stddev"] ** 2
-        vw = v["angular_velocity_stddev"] ** 2
-        for i in (0, 4, 8):
-            self._imu.linear_acceleration_covariance[i] = va
-            self._imu.angular_velocity_covariance[i] = vw
-        self._temp = Temperature()
-        self._temp.header.frame_id = v["frame_id"]
-        self._temp.variance = v["temperature_stddev"] ** 2
+        # Constant fields (frame, covariances) are in the encoders' templates.
+        self._enc_imu = imu_encoder(v["frame_id"], v["linear_acceleration_stddev"] ** 2,
+                                    v["angular_velocity_stddev"] ** 2)
+        self._enc_temp = temperature_encoder(v["frame_id"], v["temperature_stddev"] ** 2)
+        # Volts safely inside these bounds are not at the lowest / highest ADC code.
+        self._v_lo = self.board.v_min + 1.5 * self.board.lsb_v
+        self._v_hi = self.board.v_min + (self.board.max_code - 1.5) * self.board.lsb_v
 
         self._truth: TruthTap | None = None
         if isinstance(self.source, SimSource) and v["sim_truth_rate_hz"] > 0.0:
@@ -174,9 +270,7 @@ class DaqNode(Node):
                                    self.source.rate_hz, v["sim_truth_rate_hz"])
             self.pub_truth = self.create_publisher(
                 Odometry, "sim/truth", reliable(depth_for(self._truth.truth_rate_hz)))
-            self._odom = Odometry()
-            self._odom.header.frame_id = "odom"
-            self._odom.child_frame_id = "base_link"
+            self._enc_truth = truth_encoder()
 
         self._published = 0
         self._expected_index = 0
@@ -227,50 +321,34 @@ class DaqNode(Node):
     def _publish(self, block: DaqBlock) -> None:
         if block.first_index != self._expected_index:
             self._gaps += block.first_index - self._expected_index
-        self._expected_index = block.first_index + len(block)
-        self._saturated += self.board.saturated(block.volts).sum(axis=0)
-        accel, rate, temp = self.board.volts_to_imu(block.volts)
-        a_l = accel.tolist()
-        w_l = rate.tolist()
-        T_l = temp.tolist()
-        t_l = block.t_ns.tolist()
-        imu, tmsg = self._imu, self._temp
-        stamp_i, stamp_t = imu.header.stamp, tmsg.header.stamp
-        la, av = imu.linear_acceleration, imu.angular_velocity
+        n = len(block)
+        self._expected_index = block.first_index + n
+        volts = block.volts
+        if volts.min() < self._v_lo or volts.max() > self._v_hi:
+            self._saturated += self.board.saturated(volts).sum(axis=0)
+        accel, rate, temp = self.board.volts_to_imu(volts)
+        sec, nanosec = np.divmod(block.t_ns, 1_000_000_000)
+        imu_b = self._enc_imu.encode({"sec": sec, "nanosec": nanosec, "accel": accel,
+                                      "rate": rate}, n)
+        temp_b = self._enc_temp.encode({"sec": sec, "nanosec": nanosec, "temperature": temp}, n)
         pub_imu, pub_temp = self.pub_imu.publish, self.pub_temp.publish
-        for t_ns, a, w, T in zip(t_l, a_l, w_l, T_l, strict=True):
-            sec, nsec = divmod(t_ns, 1_000_000_000)
-            stamp_i.sec = sec
-            stamp_i.nanosec = nsec
-            la.x, la.y, la.z = a
-            av.x, av.y, av.z = w
-            pub_imu(imu)
-            stamp_t.sec = sec
-            stamp_t.nanosec = nsec
-            tmsg.temperature = T
-            pub_temp(tmsg)
-        self._published += len(t_l)
-        self._window_count += len(t_l)
+        for bi, bt in zip(imu_b, temp_b, strict=True):
+            pub_imu(bi)
+            pub_temp(bt)
+        self._published += n
+        self._window_count += n
         if self._truth is not None:
-            tb = self._truth.block(block.first_index, len(block))
+            tb = self._truth.block(block.first_index, n)
             if tb is not None:
                 self._publish_truth(tb, block)
 
     def _publish_truth(self, tb: TruthBlock, block: DaqBlock) -> None:
-        odom = self._odom
-        stamp = odom.header.stamp
-        pose, twist = odom.pose.pose, odom.twist.twist
-        p, q, lin, ang = pose.position, pose.orientation, twist.linear, twist.angular
-        stamps = block.t_ns[tb.index - block.first_index].tolist()
-        rows = zip(stamps, tb.pos_n_m.tolist(), tb.quat_nb_xyzw.tolist(),
-                   tb.vel_b_m_s.tolist(), tb.rate_b_rad_s.tolist(), strict=True)
-        for t_ns, pos, quat, vel, w in rows:
-            stamp.sec, stamp.nanosec = divmod(t_ns, 1_000_000_000)
-            p.x, p.y, p.z = pos
-            q.x, q.y, q.z, q.w = quat
-            lin.x, lin.y, lin.z = vel
-            ang.x, ang.y, ang.z = w
-            self.pub_truth.publish(odom)
+        sec, nanosec = np.divmod(block.t_ns[tb.index - block.first_index], 1_000_000_000)
+        pose = np.concatenate([tb.pos_n_m, tb.quat_nb_xyzw], axis=1)
+        twist = np.concatenate([tb.vel_b_m_s, tb.rate_b_rad_s], axis=1)
+        for data in self._enc_truth.encode({"sec": sec, "nanosec": nanosec, "pose": pose,
+                                            "twist": twist}, len(tb)):
+            self.pub_truth.publish(data)
 
     def _on_diagnostics(self) -> None:
         now = time.monotonic()
