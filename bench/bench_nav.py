@@ -6,7 +6,6 @@ Run: ``source scripts/env.sh && python bench/run.py -k 'nav_*'``.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import random
@@ -99,14 +98,17 @@ def _write_input_bag(path: Path, d: navdata.ImuData) -> int:
 
 @case("nav_replay_throughput")
 def replay_throughput() -> list[Figure]:
-    """``ins replay`` end to end from an MCAP file (60 s at 300 Hz) vs reading+decoding only."""
+    """``ins replay`` end to end from an MCAP file (300 s at 300 Hz) vs reading+decoding only,
+    with the parts: read + decode, BagWriter alone, and the start-up (numba load)."""
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Imu
 
     from ins_bag.reader import BagReader
-    from ins_nav_core import replay
+    from ins_bag.writer import BagWriter
+    from ins_nav_core import cdr, replay
 
-    d = _sim_static(60.0)
+    d = _sim_static(300.0)
+    figs: list[Figure] = []
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "in.mcap"
         n = _write_input_bag(src, d)
@@ -115,14 +117,43 @@ def replay_throughput() -> list[Figure]:
             for m in r.messages(["/imu/data_raw"]):
                 deserialize_message(m.data, Imu)
         base = n / (time.perf_counter() - t0)
-        ap = argparse.ArgumentParser()
-        replay.add_arguments(ap)
-        args = ap.parse_args([str(src), "-o", str(Path(tmp) / "out.mcap"), "--progress", "never"])
         t0 = time.perf_counter()
-        replay.run(args)
-        rate = n / (time.perf_counter() - t0)
-    return [Figure("ins replay, 3 outputs per sample", rate, "samples/s", baseline=base,
-                   baseline_name="read + deserialise imu/data_raw only", goal=">= 100000")]
+        with BagReader(src) as r:
+            datas = [m.data for m in r.messages(["/imu/data_raw"])]
+        cdr.decode_imu(datas)
+        fast_read = n / (time.perf_counter() - t0)
+        # A fresh process: imports, numba cache load, then the run (what a user waits for).
+        code = ("import argparse, sys, time; t0 = time.perf_counter(); "
+                "from ins_nav_core import replay, kernel; kernel.warm_up(); "
+                "t1 = time.perf_counter(); ap = argparse.ArgumentParser(); "
+                "replay.add_arguments(ap); replay.run(ap.parse_args(sys.argv[1:])); "
+                "t2 = time.perf_counter(); print(t1 - t0, t2 - t1)")
+        res = subprocess.run([sys.executable, "-c", code, str(src), "-o",
+                              str(Path(tmp) / "out.mcap"), "--progress", "never"],
+                             capture_output=True, text=True, check=True)
+        startup_s, run_s = (float(x) for x in res.stdout.strip().splitlines()[-1].split())
+        out = Path(tmp) / "out.mcap"
+        with BagReader(out) as r:
+            msgs = [(m.topic, m.data, m.log_time_ns) for m in r.messages()]
+        with BagWriter(Path(tmp) / "w.mcap", compression="zstd", fsync=False) as bag:
+            for topic, msgtype in replay.OUT_TOPICS.items():
+                bag.add_channel(topic, msgtype)
+            t0 = time.perf_counter()
+            for topic, data, lt in msgs:
+                bag.write(topic, data, lt)
+            write_only = n / (time.perf_counter() - t0)
+    figs += [
+        Figure("ins replay, 3 outputs per sample (steady state, 300 s bag)", n / run_s,
+               "samples/s", baseline=base, baseline_name="read + rclpy deserialise only",
+               goal=">= 100000"),
+        Figure("ins replay incl. start-up (imports, numba cache load)", n / (startup_s + run_s),
+               "samples/s"),
+        Figure("start-up: imports + numba cache load", startup_s, "s"),
+        Figure("read + decode (ins_nav_core.cdr)", fast_read, "samples/s", baseline=base,
+               baseline_name="read + rclpy deserialise only"),
+        Figure("BagWriter.write of the 3 outputs alone", write_only, "samples/s"),
+    ]
+    return figs
 
 
 def _latency_run(rate_hz: float, seconds: float) -> dict[str, float]:

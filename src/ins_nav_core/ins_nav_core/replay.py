@@ -8,7 +8,12 @@ the node's defaults (``config/strapdown_node.yaml``), then a ROS parameter file 
 then ``--set`` overrides, each validated like the node validates them.
 
 Bag I/O uses :mod:`ins_bag` (reader and crash-safe writer). Messages are processed in log-time
-order, as the live node receives them.
+order, as the live node receives them, in batches of ``BATCH`` messages: the inputs are decoded
+for the whole batch with :mod:`ins_nav_core.cdr` (rclpy as the fallback for anything else than
+little-endian CDR), each run of IMU samples between two temperature samples goes through
+:meth:`NavCore.add_imu_block` (the live node's core and compiled loop), and the outputs are
+encoded for the whole batch from byte templates identical to the node's messages
+(``tests/nav/test_cdr.py``).
 """
 
 from __future__ import annotations
@@ -19,24 +24,21 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
-from rclpy.serialization import deserialize_message, serialize_message
+from numpy.typing import NDArray
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, Temperature
 
 from ins_bag.qos import OfferedQos
-from ins_bag.reader import BagReader
+from ins_bag.reader import BagMessage, BagReader
 from ins_bag.writer import BagWriter
 from ins_common.config import config_path, load_node_params
 from ins_common.errors import ConfigError, InsError
 from ins_common.ros.params import validate_value
-from ins_nav_core.strapdown_node import (
-    PACKAGE,
-    PARAMS,
-    build_core,
-    to_attitude,
-    to_imu,
-    to_odometry,
-)
+from ins_nav_core import cdr
+from ins_nav_core.core import NavCore
+from ins_nav_core.strapdown_node import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 
 __all__ = ["add_arguments", "load_params", "run"]
 
@@ -47,6 +49,115 @@ OUT_TOPICS = {
     "/imu/data": "sensor_msgs/msg/Imu",
     "/ins/attitude": "geometry_msgs/msg/Vector3Stamped",
 }
+
+
+BATCH = 8192  # messages decoded, navigated and encoded together
+
+
+class _Replayer:
+    """One batch of input messages → the core → the three outputs in the bag."""
+
+    def __init__(self, core: NavCore, bag: BagWriter, imu_topic: str, every: int) -> None:
+        self.core = core
+        self.bag = bag
+        self.imu_topic = imu_topic
+        self.every = every
+        self.k = 0  # solutions so far (publish_every)
+        self.imu_frame = "imu_link"  # the last non-empty input frame id
+        self.enc = cdr.Encoder(ODOM_FRAME, BASE_FRAME)
+
+    @staticmethod
+    def _decode_imu(datas: list[bytes]) -> cdr.DecodedImu:
+        try:
+            return cdr.decode_imu(datas)
+        except ValueError:
+            msgs = [deserialize_message(d, Imu) for d in datas]
+            frames = sorted({m.header.frame_id for m in msgs})
+            return cdr.DecodedImu(
+                np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                          for m in msgs], dtype=np.int64),
+                np.array([[m.linear_acceleration.x, m.linear_acceleration.y,
+                           m.linear_acceleration.z, m.angular_velocity.x,
+                           m.angular_velocity.y, m.angular_velocity.z] for m in msgs],
+                         dtype=np.float64).reshape(-1, 6),
+                np.array([frames.index(m.header.frame_id) for m in msgs], dtype=np.intp),
+                frames)
+
+    @staticmethod
+    def _decode_temperature(datas: list[bytes]) -> cdr.DecodedTemperature:
+        try:
+            return cdr.decode_temperature(datas)
+        except ValueError:
+            msgs = [deserialize_message(d, Temperature) for d in datas]
+            return cdr.DecodedTemperature(
+                np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                          for m in msgs], dtype=np.int64),
+                np.array([float(m.temperature) for m in msgs], dtype=np.float64))
+
+    def process(self, batch: list[BagMessage]) -> int:
+        """Navigate and write one batch; returns the number of solutions written."""
+        is_imu = [m.topic == self.imu_topic for m in batch]
+        imu_pos = [i for i, f in enumerate(is_imu) if f]
+        temp_pos = [i for i, f in enumerate(is_imu) if not f]
+        imu = self._decode_imu([batch[i].data for i in imu_pos])
+        temp = self._decode_temperature([batch[i].data for i in temp_pos])
+        log_t = np.array([batch[i].log_time_ns for i in imu_pos], dtype=np.int64)
+        core = self.core
+        outs: list[NDArray[np.float64]] = []
+        covs: list[NDArray[np.float64]] = []
+        valid = np.zeros(len(imu_pos), dtype=np.bool_)
+        imu_at = np.asarray(imu_pos, dtype=np.int64)
+        j = 0  # next IMU sample
+        for k, tp in enumerate([*temp_pos, len(batch)]):
+            stop = int(np.searchsorted(imu_at, tp)) if tp < len(batch) else len(imu_pos)
+            if stop > j:
+                blk = core.add_imu_block(imu.t_ns[j:stop], imu.imu[j:stop])
+                valid[j:stop] = blk.valid
+                outs.append(blk.out[blk.valid])
+                covs.append(blk.cov[blk.valid])
+                j = stop
+            if tp < len(batch):
+                core.add_temperature(int(temp.t_ns[k]), float(temp.temp_c[k]))
+        # imu/data carries the last non-empty input frame id at each sample.
+        names = imu.frames
+        nonempty = np.array([names[f] != "" for f in imu.frame.tolist()], dtype=np.bool_)
+        last = np.where(nonempty, np.arange(len(imu_pos)), -1)
+        last = np.maximum.accumulate(last) if len(last) else last
+        frame_at = [names[int(imu.frame[i])] if i >= 0 else self.imu_frame
+                    for i in last.tolist()]
+        if frame_at:
+            self.imu_frame = frame_at[-1]
+        n = int(valid.sum())
+        if n == 0:
+            return 0
+        out = np.concatenate(outs)
+        cov = np.concatenate(covs)
+        t = imu.t_ns[valid]
+        lt = log_t[valid].tolist()
+        frames = [f for f, v in zip(frame_at, valid.tolist(), strict=True) if v]
+        ks = self.k + np.arange(1, n + 1)
+        self.k += n
+        keep = ks % self.every == 0
+        if not keep.all():
+            out, cov, t = out[keep], cov[keep], t[keep]
+            lt = [x for x, kk in zip(lt, keep.tolist(), strict=True) if kk]
+            frames = [f for f, kk in zip(frames, keep.tolist(), strict=True) if kk]
+        odom = self.enc.odometry(t, out, cov)
+        att = self.enc.attitude(t, out)
+        imu_out: list[bytes] = [b""] * len(t)
+        fr = np.array(frames, dtype=object)
+        for f in set(frames):
+            sel = np.flatnonzero(fr == f)
+            for i, b in zip(sel.tolist(), self.enc.imu(t[sel], out[sel], cov[sel], f),
+                            strict=True):
+                imu_out[i] = b
+        write = self.bag.write
+        for i in range(len(t)):
+            ti = lt[i]
+            write("/ins/odom", odom[i], ti)
+            write("/imu/data", imu_out[i], ti)
+            write("/ins/attitude", att[i], ti)
+        return len(t)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -121,35 +232,21 @@ def run(args: argparse.Namespace) -> int:
                 from tqdm import tqdm
 
                 bar = tqdm(total=total, unit="msg", file=sys.stderr, mininterval=0.5)
-            imu_frame = "imu_link"
-            k = 0
+            rp = _Replayer(core, bag, imu_topic, every)
+            batch: list[BagMessage] = []
             for m in reader.messages(topics):
-                n_in += 1
-                if bar is not None and n_in % 4096 == 0:
-                    bar.update(4096)
-                if m.topic == imu_topic:
-                    msg = deserialize_message(m.data, Imu)
-                    st = msg.header.stamp
-                    a, w = msg.linear_acceleration, msg.angular_velocity
-                    out = core.add_imu(st.sec * 1_000_000_000 + st.nanosec,
-                                       a.x, a.y, a.z, w.x, w.y, w.z)
-                    if msg.header.frame_id:
-                        imu_frame = msg.header.frame_id
-                    if out is None:
-                        continue
-                    k += 1
-                    if k % every:
-                        continue
-                    lt = m.log_time_ns
-                    bag.write("/ins/odom", serialize_message(to_odometry(out)), lt)
-                    bag.write("/imu/data", serialize_message(to_imu(out, imu_frame)), lt)
-                    bag.write("/ins/attitude", serialize_message(to_attitude(out)), lt)
-                    n_out += 1
-                else:
-                    tm = deserialize_message(m.data, Temperature)
-                    st = tm.header.stamp
-                    core.add_temperature(st.sec * 1_000_000_000 + st.nanosec,
-                                         float(tm.temperature))
+                batch.append(m)
+                if len(batch) >= BATCH:
+                    n_in += len(batch)
+                    n_out += rp.process(batch)
+                    if bar is not None:
+                        bar.update(len(batch))
+                    batch = []
+            if batch:
+                n_in += len(batch)
+                n_out += rp.process(batch)
+                if bar is not None:
+                    bar.update(len(batch))
             if bar is not None:
                 bar.close()
             bag.add_metadata("ins_replay", {
