@@ -18,7 +18,9 @@
     temperature_stddev: 0.1       # 1-σ put in imu/temperature variance (squared), °C, 0.0 … 100.0
 
     # --- publishing ---
-    publish_period_s: 0.02        # timer period; each tick publishes every sample due, s, 0.001 … 0.1
+    # timer period: each tick publishes every sample due, so a sample arrives up to one period
+    # after its stamp (shorter = lower latency, more CPU), s, 0.001 … 0.1
+    publish_period_s: 0.02
     diagnostics_period_s: 1.0     # period of /diagnostics messages, s, 0.1 … 60.0
 
     # --- NI-DAQmx backend ---

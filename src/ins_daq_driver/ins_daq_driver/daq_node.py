@@ -11,10 +11,11 @@ With ``backend: sim`` it also publishes ``sim/truth`` (nav_msgs/Odometry, ``odom
 IMU sample instants and with those samples' stamps (see ``sim_truth``).
 
 A timer (``publish_period_s``) takes every sample the source has made available and publishes
-them in a batch; stamps are the sample clock (``t0 + n / rate``), never the publish time. A
-batch is serialised at once (``cdr.BatchEncoder``, byte-identical to rclpy's serialisation of
-the same messages) and published as serialised messages: per sample only the publish calls are
-left in Python.
+them in a batch (one read per tick, more only while the source catches up after a stall, so a
+sample arrives within about one period of its stamp); stamps are the sample clock
+(``t0 + n / rate``), never the publish time. A batch is serialised at once
+(``cdr.BatchEncoder``, byte-identical to rclpy's serialisation of the same messages) and
+published as serialised messages: per sample only the publish calls are left in Python.
 
 Time origin: ``t0`` is the ROS time at start, or, for the simulated board,
 ``sim_start_time_s`` when it is set (> 0): simulated time t = 0 is then that ROS time (epoch
