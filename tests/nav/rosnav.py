@@ -1,6 +1,8 @@
 """In-process rclpy helpers for the strapdown node tests: the node under test spins in a
 MultiThreadedExecutor on a background thread (its ins/initialize service blocks until the window
-ends, as the contract says, so it needs a second thread), with a test node publishing IMU data."""
+ends, as the contract says, so it needs a second thread), with a test node publishing IMU data
+and receiving the outputs in its own SingleThreadedExecutor on a second thread (sharing the
+node's executor, the peer's callbacks fell seconds behind the node's output at 300 Hz)."""
 
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ class NodeRig:
         from geometry_msgs.msg import Vector3Stamped
         from nav_msgs.msg import Odometry
         from rclpy.context import Context
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
         from rclpy.parameter import Parameter
         from sensor_msgs.msg import Imu, Temperature
 
@@ -45,9 +47,13 @@ class NodeRig:
         self.test.create_subscription(Vector3Stamped, "ins/attitude", self._add(self.att),
                                       reliable(5000))
         self.executor.add_node(self.nav)
-        self.executor.add_node(self.test)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self.peer_executor = SingleThreadedExecutor(context=self.context)
+        self.peer_executor.add_node(self.test)
+        self._thread = threading.Thread(target=self._spin, args=(self.executor,), daemon=True)
         self._thread.start()
+        self._peer_thread = threading.Thread(target=self._spin, args=(self.peer_executor,),
+                                             daemon=True)
+        self._peer_thread.start()
         self._wait_matched()
 
     def _add(self, store: list[Any]) -> Callable[[Any], None]:
@@ -56,11 +62,12 @@ class NodeRig:
                 store.append(msg)
         return cb
 
-    def _spin(self) -> None:
+    @staticmethod
+    def _spin(executor: Any) -> None:
         from rclpy.executors import ExternalShutdownException
 
         with suppress(ExternalShutdownException):
-            self.executor.spin()
+            executor.spin()
 
     def _wait_matched(self, timeout_s: float = 10.0) -> None:
         deadline = time.monotonic() + timeout_s
@@ -136,7 +143,9 @@ class NodeRig:
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=2.0)
+        self.peer_executor.shutdown(timeout_sec=2.0)
         self._thread.join(timeout=5.0)
+        self._peer_thread.join(timeout=5.0)
         self.nav.destroy_node()
         self.test.destroy_node()
         self.context.try_shutdown()

@@ -7,8 +7,12 @@ publishes ``ins/odom`` (nav_msgs/Odometry: odom → base_link, pose in ENU, twis
 and ``/diagnostics``; serves ``ins/initialize``, ``ins/set_righting`` and ``ins/reset``
 (INTERFACE.md). Every output is stamped with the stamp of the IMU sample it belongs to.
 
-The message conversions are module functions so that ``ins replay`` builds byte-identical
-messages from the same :class:`~ins_nav_core.core.NavOutput`.
+Data path (for latency and CPU): the subscriptions take the CDR bytes (``raw``); each executor
+dispatch takes every sample already waiting (temperature first), decodes them together with
+:mod:`ins_nav_core.cdr`, runs them through :meth:`NavCore.add_imu_block` (the compiled loop
+``ins replay`` uses) and publishes the outputs as CDR bytes from the same templates as ``ins
+replay``. The message conversions ``to_odometry``, ``to_imu``, ``to_attitude`` are the reference
+the templates are tested against (``tests/nav/test_cdr.py``).
 """
 
 from __future__ import annotations
@@ -19,10 +23,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, Temperature
 from std_srvs.srv import SetBool, Trigger
 
@@ -33,8 +39,10 @@ from ins_common.ros.params import Param, declare_parameters
 from ins_common.ros.qos import best_effort, reliable
 from ins_common.ros.runner import run_node
 from ins_common.ros.stamps import ns_to_stamp, stamp_to_ns
+from ins_nav_core import cdr
 from ins_nav_core.compensation import CompensationModel, load_compensation
-from ins_nav_core.core import NavConfig, NavCore, NavOutput, NavPhase
+from ins_nav_core.core import NavBlock, NavConfig, NavCore, NavOutput, NavPhase
+from ins_nav_core.kernel import warm_up
 
 __all__ = [
     "PARAMS", "StrapdownNode", "build_core", "main", "to_attitude", "to_imu", "to_odometry",
@@ -166,6 +174,8 @@ class StrapdownNode(Node):
         self._n_out = 0
         self._last_sample_wall = 0.0
         self._imu_frame = "imu_link"
+        self._enc = cdr.Encoder(ODOM_FRAME, BASE_FRAME)
+        warm_up()  # compile or load the compiled loop now, not on the first sample
         depth = int(p["queue_depth"])
         sub_qos = best_effort(depth) if p["best_effort"] else reliable(depth)
         data_group = MutuallyExclusiveCallbackGroup()
@@ -174,10 +184,10 @@ class StrapdownNode(Node):
         self.pub_imu = self.create_publisher(Imu, "imu/data", reliable(depth))
         self.pub_att = self.create_publisher(Vector3Stamped, "ins/attitude", reliable(depth))
         self._imu_sub = self.create_subscription(Imu, "imu/data_raw", self._on_imu, sub_qos,
-                                                 callback_group=data_group)
+                                                 callback_group=data_group, raw=True)
         self._temp_sub = self.create_subscription(
             Temperature, "imu/temperature", self._on_temperature, sub_qos,
-            callback_group=data_group)
+            callback_group=data_group, raw=True)
         self.create_service(Trigger, "ins/initialize", self._srv_initialize,
                             callback_group=service_group)
         self.create_service(SetBool, "ins/set_righting", self._srv_set_righting,
@@ -203,43 +213,107 @@ class StrapdownNode(Node):
             return None
         return None if info is None else info[0]
 
-    def _on_imu(self, msg: Imu) -> None:
+    def _on_imu(self, data: bytes) -> None:
         """Integrate this sample and every sample already waiting (one executor dispatch per
         batch instead of per sample: the executor's per-callback overhead would otherwise limit
-        the node to a few hundred samples per second). Waiting temperature samples go first."""
+        the node to a few hundred samples per second). Waiting temperature samples are applied
+        in stamp order between the IMU samples (before the first IMU sample with a stamp at or
+        after theirs), as ``ins replay`` applies them in the order of a recording."""
+        temps: list[bytes] = []
         while (tm := self._take(self._temp_sub)) is not None:
-            self._on_temperature(tm)
-        self._process_imu(msg)
+            temps.append(tm)
+        datas = [data]
         for _ in range(_DRAIN_MAX):
             nxt = self._take(self._imu_sub)
             if nxt is None:
                 break
-            self._process_imu(nxt)
+            datas.append(nxt)
+        self._process_imu(datas, self._decode_temperatures(temps) if temps else [])
 
-    def _process_imu(self, msg: Imu) -> None:
-        t_ns = stamp_to_ns(msg.header.stamp)
-        a, w = msg.linear_acceleration, msg.angular_velocity
+    def _process_imu(self, datas: list[bytes], temps: list[tuple[int, float]]) -> None:
+        try:
+            dec = cdr.decode_imu(datas)
+        except ValueError:  # not little-endian CDR: rclpy decodes it
+            msgs = [deserialize_message(d, Imu) for d in datas]
+            frames = sorted({m.header.frame_id for m in msgs})
+            dec = cdr.DecodedImu(
+                np.array([stamp_to_ns(m.header.stamp) for m in msgs], dtype=np.int64),
+                np.array([[m.linear_acceleration.x, m.linear_acceleration.y,
+                           m.linear_acceleration.z, m.angular_velocity.x,
+                           m.angular_velocity.y, m.angular_velocity.z] for m in msgs]),
+                np.array([frames.index(m.header.frame_id) for m in msgs], dtype=np.intp),
+                frames)
+        n = len(dec.t_ns)
+        valid = np.zeros(n, dtype=np.bool_)
+        out = np.empty((n, 22))
+        cov = np.empty((n, 83))
         with self._lock:
             self._last_sample_wall = time.monotonic()
             before = self.core.last_event
-            out = self.core.add_imu(t_ns, a.x, a.y, a.z, w.x, w.y, w.z)
+            j = 0
+            for t_temp, temp_c in sorted(temps):
+                stop = j
+                while stop < n and dec.t_ns[stop] < t_temp:
+                    stop += 1
+                if stop > j:
+                    b = self.core.add_imu_block(dec.t_ns[j:stop], dec.imu[j:stop])
+                    valid[j:stop], out[j:stop], cov[j:stop] = b.valid, b.out, b.cov
+                    j = stop
+                self.core.add_temperature(t_temp, temp_c)
+            if j < n:
+                b = self.core.add_imu_block(dec.t_ns[j:], dec.imu[j:])
+                valid[j:], out[j:], cov[j:] = b.valid, b.out, b.cov
             event = self.core.last_event
+        blk = NavBlock(dec.t_ns, valid, out, cov)
         if event != before and event:
             self.get_logger().info(event)
-        if msg.header.frame_id:
-            self._imu_frame = msg.header.frame_id
-        if out is None:
+        frame = self._imu_frame
+        names = dec.frames
+        frame_at: list[str] = []
+        for f in dec.frame.tolist():
+            if names[f]:
+                frame = names[f]
+            frame_at.append(frame)
+        self._imu_frame = frame
+        idx = np.flatnonzero(blk.valid)
+        if len(idx) == 0:
             return
-        self._n_out += 1
-        if self._n_out % self._publish_every:
-            return
-        self.pub_odom.publish(to_odometry(out))
-        self.pub_imu.publish(to_imu(out, self._imu_frame))
-        self.pub_att.publish(to_attitude(out))
+        if self._publish_every > 1:
+            ks = self._n_out + np.arange(1, len(idx) + 1)
+            self._n_out += len(idx)
+            idx = idx[ks % self._publish_every == 0]
+            if len(idx) == 0:
+                return
+        else:
+            self._n_out += len(idx)
+        t, out, cov = blk.t_ns[idx], blk.out[idx], blk.cov[idx]
+        odom = self._enc.odometry(t, out, cov)
+        att = self._enc.attitude(t, out)
+        fr = [frame_at[i] for i in idx.tolist()]
+        if all(f == fr[0] for f in fr):
+            imu = self._enc.imu(t, out, cov, fr[0])
+        else:
+            imu = [self._enc.imu(t[i:i + 1], out[i:i + 1], cov[i:i + 1], fr[i])[0]
+                   for i in range(len(fr))]
+        for i in range(len(odom)):
+            self.pub_odom.publish(odom[i])
+            self.pub_imu.publish(imu[i])
+            self.pub_att.publish(att[i])
 
-    def _on_temperature(self, msg: Temperature) -> None:
+    def _on_temperature(self, data: bytes) -> None:
+        samples = self._decode_temperatures([data])
         with self._lock:
-            self.core.add_temperature(stamp_to_ns(msg.header.stamp), float(msg.temperature))
+            for t_ns, temp_c in samples:
+                self.core.add_temperature(t_ns, temp_c)
+
+    @staticmethod
+    def _decode_temperatures(datas: list[bytes]) -> list[tuple[int, float]]:
+        try:
+            dec = cdr.decode_temperature(datas)
+            return list(zip(dec.t_ns.tolist(), dec.temp_c.tolist(), strict=True))
+        except ValueError:
+            msgs = [deserialize_message(d, Temperature) for d in datas]
+            return [(stamp_to_ns(m.header.stamp), float(m.temperature)) for m in msgs]
 
     def _publish_diagnostics(self) -> None:
         with self._lock:
