@@ -178,6 +178,7 @@ def test_sim_truth_of_a_moving_scenario_is_the_trajectory(ros: RosHarness,
 
 
 def test_sim_start_time_in_the_future_starts_sample_0_then(ros: RosHarness) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Imu
 
     from ins_common.ros.qos import reliable
@@ -186,10 +187,16 @@ def test_sim_start_time_in_the_future_starts_sample_0_then(ros: RosHarness) -> N
     got: list[tuple[int, int]] = []  # (stamp, arrival) in ns
     obs.create_subscription(Imu, "imu/data_raw", lambda m: got.append((_ns(m), time.time_ns())),
                             reliable(1000))
+    waiting: list[bool] = []  # per diagnostics message before the first sample: waiting?
+    obs.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: None if got else waiting.append(
+            m.status[0].message == "waiting for sim_start_time_s"), reliable(10))
     start_s = time.time() + 1.5
     t0_ns = round(start_s * 1e9)
-    ros.add(_node(ros, rate_hz=300.0, sim_start_time_s=start_s))
+    ros.add(_node(ros, rate_hz=300.0, sim_start_time_s=start_s, diagnostics_period_s=0.2))
     assert ros.spin_until(lambda: len(got) > 300, 15.0)
+    assert waiting and all(waiting)
     stamps = [s for s, _ in got]
     assert stamps[0] == t0_ns  # sample 0 is stamped sim_start_time_s
     assert stamps == [t0_ns + round(k * 1e9 / 300.0) for k in range(len(stamps))]

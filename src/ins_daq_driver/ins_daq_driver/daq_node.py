@@ -291,6 +291,7 @@ class DaqNode(Node):
         self.create_timer(v["diagnostics_period_s"], self._on_diagnostics)
 
     def _start_source(self) -> None:
+        self._start_at_ns = 0  # ROS time of sample 0 when it lies ahead (sim_start_time_s)
         ros_now_ns = self.get_clock().now().nanoseconds
         start_s = self.values["sim_start_time_s"]
         if start_s <= 0.0:
@@ -308,6 +309,7 @@ class DaqNode(Node):
                 f"(more than {MAX_START_LAG_S:g} s): give a time ahead of the start, or 0.0"
             )
         # Sample 0 becomes due when the ROS clock reaches t0 (same instant on the monotonic clock).
+        self._start_at_ns = t0_ns
         self.source.start(t0_ns, mono0_ns=self.source.now_ns() + (t0_ns - ros_now_ns))
 
     def _on_tick(self) -> None:
@@ -364,6 +366,8 @@ class DaqNode(Node):
             level, msg = WARN, f"{st.overruns} overrun(s), {self._gaps} sample(s) lost"
         elif self._saturated.any():
             level, msg = WARN, "saturated samples"
+        elif self._published == 0 and self._start_at_ns > self.get_clock().now().nanoseconds:
+            msg = "waiting for sim_start_time_s"
         values: dict[str, object] = {
             "backend": self.source.backend,
             "rate_hz_configured": self.values["rate_hz"],
