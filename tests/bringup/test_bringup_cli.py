@@ -109,3 +109,17 @@ def test_bringup_rejects_bad_options(tmp_path: Path) -> None:
                              capture_output=True, text=True, env=workspace_env(), timeout=60)
         assert res.returncode == 2, (args, res.stderr)
         assert text in res.stderr and "Traceback" not in res.stderr
+
+
+def test_hardware_bringup_without_ni_driver_fails_clearly(tmp_path: Path) -> None:
+    """On this machine there is no NI-DAQmx driver: the bring-up stops everything and says so."""
+    marker = f"INS_TEST_MARK={uuid.uuid4().hex}"
+    key, value = marker.split("=")
+    ins = repo_root() / "ros2_ws" / "install" / "ins_bringup" / "lib" / "ins_bringup" / "ins"
+    res = subprocess.run([str(ins), "bringup", "--hardware", "--port", str(tmp_path / "tty"),
+                          "--work-dir", str(tmp_path), "--duration", "30"],
+                         capture_output=True, text=True, env=workspace_env({key: value}),
+                         timeout=90)
+    assert res.returncode == 1
+    assert "NI-DAQmx driver not found" in res.stderr and "Traceback" not in res.stderr
+    assert _processes_with(marker) == []
