@@ -2,7 +2,8 @@
 for 60 s (drops, rate over wall time, stamp-to-arrival jitter), and daq_node CPU at 300 Hz.
 
 Run: ``source scripts/env.sh && python bench/run.py -k 'daq_*'``. Each case measures its
-baseline in the same invocation (truth sampling alone; the configured rate; the node at 1 Hz).
+baseline in the same invocation (truth sampling alone; the configured rate; the node at 10 Hz).
+The node runs with its config/ defaults otherwise, so it also publishes ``sim/truth`` (50 Hz).
 """
 
 from __future__ import annotations
