@@ -49,9 +49,14 @@ def core_per_sample() -> list[Figure]:
     for i in range(n):
         q = mahony.updateIMU(q, gyr[i], acc[i])
     base_us = (time.perf_counter() - t0) / n * 1e6
+    from ins_nav_core import kernel
+
+    kernel.warm_up()
+    imu = np.hstack([d.accel, d.rate])
+    temp = d.temp_c.tolist() if d.temp_c is not None else [25.0] * n
     for mech in ("euler", "quaternion"):
+        # Reference path (pure Python, one call per sample).
         core = NavCore(navdata.make_config(mechanisation=mech), navdata.compensation())
-        temp = d.temp_c.tolist() if d.temp_c is not None else [25.0] * n
         t0 = time.perf_counter()
         for i in range(n):
             if i % 30 == 0:
@@ -59,9 +64,21 @@ def core_per_sample() -> list[Figure]:
             ai, wi = a[i], w[i]
             core.add_imu(t[i], ai[0], ai[1], ai[2], wi[0], wi[1], wi[2])
         us = (time.perf_counter() - t0) / n * 1e6
-        figs.append(Figure(f"core {mech} + righting + compensation", us, "us/sample",
-                           baseline=base_us, baseline_name="ahrs Mahony.updateIMU",
-                           goal="<= 10"))
+        figs.append(Figure(f"core {mech} + righting + compensation, add_imu (reference)", us,
+                           "us/sample", baseline=base_us, baseline_name="ahrs Mahony.updateIMU"))
+        # Compiled loop, streaming: blocks as they arrive (1 = one call per sample; 6 = a
+        # 20 ms batch of daq_node at 300 Hz; 30 = between two temperature samples, as replay).
+        for block in (1, 6, 30):
+            core = NavCore(navdata.make_config(mechanisation=mech), navdata.compensation())
+            t0 = time.perf_counter()
+            for s in range(0, n, block):
+                if s % 30 == 0:
+                    core.add_temperature(t[s], temp[s])
+                core.add_imu_block(d.t_ns[s:s + block], imu[s:s + block])
+            us = (time.perf_counter() - t0) / n * 1e6
+            figs.append(Figure(f"core {mech} + righting + compensation, add_imu_block "
+                               f"of {block}", us, "us/sample", baseline=base_us,
+                               baseline_name="ahrs Mahony.updateIMU", goal="<= 10"))
     return figs
 
 
@@ -156,93 +173,167 @@ def replay_throughput() -> list[Figure]:
     return figs
 
 
-def _latency_run(rate_hz: float, seconds: float) -> dict[str, float]:
-    """Publish imu/data_raw at ``rate_hz`` to a strapdown_node subprocess; time to ins/odom."""
+_PUBLISHER = r"""
+import sys, time
+import numpy as np
+import rclpy
+from sensor_msgs.msg import Imu
+from ins_common.ros.qos import reliable
+rate, seconds, batch = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
+rclpy.init()
+node = rclpy.create_node("nav_latency_publisher")
+pub = node.create_publisher(Imu, "imu/data_raw", reliable(5000))
+deadline = time.monotonic() + 20
+while pub.get_subscription_count() < 2 and time.monotonic() < deadline:
+    time.sleep(0.01)
+time.sleep(0.5)
+rng = np.random.default_rng(0)
+m = Imu()
+m.header.frame_id = "imu_link"
+n = int(rate * seconds)
+t0 = time.perf_counter()
+w0 = time.time_ns()
+for i in range(0, n, batch):
+    due = t0 + (i + batch) / rate  # a batch goes out when its last sample is acquired
+    while time.perf_counter() < due:
+        time.sleep(min(0.0005, max(0.0, due - time.perf_counter())))
+    for k in range(i, min(n, i + batch)):
+        # stamp = acquisition time of the sample on the wall clock (CLOCK_REALTIME)
+        t = w0 + round(k * 1e9 / rate) if batch > 1 else time.time_ns()
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(t, 1_000_000_000)
+        m.linear_acceleration.x = float(rng.normal(0, 0.03))
+        m.linear_acceleration.z = 9.80665 + float(rng.normal(0, 0.03))
+        pub.publish(m)
+print("sent", n, flush=True)
+time.sleep(1.0)
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def _stamp_ns(data: bytes) -> int:
+    sec = int.from_bytes(data[4:8], "little", signed=True)
+    return sec * 1_000_000_000 + int.from_bytes(data[8:12], "little")
+
+
+def _latency_run(rate_hz: float, seconds: float, batch: int,
+                 node_cmd: list[str] | None = None) -> dict[str, float]:
+    """imu/data_raw from a publisher process (per sample, or in DAQ-style batches) to a
+    strapdown_node process; this process receives ins/odom and imu/data_raw.
+
+    Figures: stamp → publication by the node (DDS source timestamp of ins/odom), stamp →
+    reception here, and the transport alone (imu/data_raw received here), all on the
+    wall clock of this machine."""
     import rclpy
     from nav_msgs.msg import Odometry
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu
 
     from ins_common.ros.qos import reliable
-    from ins_common.ros.stamps import ns_to_stamp, stamp_to_ns
 
     exe = HERE.parent / "ros2_ws" / "install" / "ins_nav_core" / "lib" / "ins_nav_core" / \
         "strapdown_node"
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    proc = subprocess.Popen([str(exe), "--ros-args", "-p", "init_duration_s:=1.0"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    cmd = node_cmd if node_cmd is not None else [str(exe)]
+    node_proc = subprocess.Popen([*cmd, "--ros-args", "-p", "init_duration_s:=1.0"],
+                                 env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                 start_new_session=True)
+    pub_proc: subprocess.Popen[str] | None = None
     rclpy.init()
     node = rclpy.create_node("nav_latency_bench")
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    sent: dict[int, float] = {}
-    lat: list[float] = []
+    odom_sub = node.create_subscription(Odometry, "ins/odom", lambda m: None, reliable(5000),
+                                        raw=True)
+    raw_sub = node.create_subscription(Imu, "imu/data_raw", lambda m: None, reliable(5000),
+                                       raw=True)
+    pub_lat: list[int] = []
+    rx_lat: list[int] = []
+    tr_lat: list[int] = []
+    n_raw = 0
 
-    def on_odom(m: Any) -> None:
-        t = stamp_to_ns(m.header.stamp)
-        if t in sent:
-            lat.append(time.perf_counter() - sent[t])
+    def take(sub: Any) -> tuple[bytes, dict[str, int]] | None:
+        with sub.handle:
+            r = sub.handle.take_message(sub.msg_type, True)
+        return None if r is None else (r[0], r[1])
 
-    node.create_subscription(Odometry, "ins/odom", on_odom, reliable(5000))
-    pub = node.create_publisher(Imu, "imu/data_raw", reliable(5000))
     try:
         deadline = time.monotonic() + 20
-        while pub.get_subscription_count() == 0 or node.count_publishers("ins/odom") == 0:
-            ex.spin_once(timeout_sec=0.05)
+        while node.count_publishers("ins/odom") == 0 or node.count_subscribers(
+                "imu/data_raw") < 2:
+            time.sleep(0.05)
             if time.monotonic() > deadline:
                 raise RuntimeError("strapdown_node did not come up")
-        rng = np.random.default_rng(0)
-        n = int(rate_hz * seconds)
-        n_init = int(rate_hz * 1.2)
-        m = Imu()
-        m.header.frame_id = "imu_link"
-        t0 = time.perf_counter()
-        for i in range(n):
-            due = t0 + i / rate_hz
-            while True:
-                now = time.perf_counter()
-                if now >= due:
-                    break
-                ex.spin_once(timeout_sec=min(0.0005, due - now))
-            t_ns = 10**12 + round(i * 1e9 / rate_hz)
-            m.header.stamp = ns_to_stamp(t_ns)
-            m.linear_acceleration.x = float(rng.normal(0, 0.03))
-            m.linear_acceleration.z = 9.80665 + float(rng.normal(0, 0.03))
-            if i >= n_init:
-                sent[t_ns] = time.perf_counter()
-            pub.publish(m)
-        end = time.monotonic() + 3
-        while time.monotonic() < end and len(lat) < len(sent):
-            ex.spin_once(timeout_sec=0.05)
+        pub_proc = subprocess.Popen(
+            [sys.executable, "-c", _PUBLISHER, str(rate_hz), str(seconds), str(batch)],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+            start_new_session=True)
+        t_init_ns: int | None = None
+        end = time.monotonic() + seconds + 25
+        idle_since = time.monotonic()
+        while time.monotonic() < end:
+            got = False
+            while (r := take(raw_sub)) is not None:
+                now = time.time_ns()
+                st = _stamp_ns(r[0])
+                if t_init_ns is None:
+                    t_init_ns = st + int(1.5e9)  # the node's 1 s window, and some margin
+                n_raw += 1
+                if st >= t_init_ns:
+                    tr_lat.append(now - st)
+                got = True
+            while (r := take(odom_sub)) is not None:
+                now = time.time_ns()
+                st = _stamp_ns(r[0])
+                if t_init_ns is not None and st >= t_init_ns:
+                    rx_lat.append(now - st)
+                    pub_lat.append(int(r[1]["source_timestamp"]) - st)
+                got = True
+            if got:
+                idle_since = time.monotonic()
+            elif pub_proc.poll() is not None and time.monotonic() - idle_since > 1.0:
+                break
+            else:
+                time.sleep(0.0002)
     finally:
         node.destroy_node()
         rclpy.shutdown()
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    arr = np.array(lat) * 1e3
-    return {"p50": float(np.percentile(arr, 50)) if len(arr) else math.nan,
-            "p99": float(np.percentile(arr, 99)) if len(arr) else math.nan,
-            "dropped": float(len(sent) - len(lat))}
+        for proc in (pub_proc, node_proc):
+            if proc is None:
+                continue
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    def pct(v: list[int], q: float) -> float:
+        return float(np.percentile(np.array(v) * 1e-6, q)) if v else math.nan
+
+    return {"pub_p50": pct(pub_lat, 50), "pub_p99": pct(pub_lat, 99),
+            "rx_p50": pct(rx_lat, 50), "rx_p99": pct(rx_lat, 99),
+            "tr_p50": pct(tr_lat, 50), "tr_p99": pct(tr_lat, 99),
+            "dropped": float(len(tr_lat) - len(rx_lat)), "n": float(len(tr_lat))}
 
 
 @case("nav_live_latency")
 def live_latency() -> list[Figure]:
-    """IMU stamp (publish time) → ins/odom reception, strapdown_node as a separate process."""
+    """IMU stamp → ins/odom publication by strapdown_node (its own process; publisher and
+    receiver in two more processes), per-sample and DAQ-style 20 ms batches."""
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
     figs: list[Figure] = []
     for rate in (300.0, 2000.0):
-        r = _latency_run(rate, 8.0)
-        figs += [
-            Figure(f"latency p50 at {rate:.0f} Hz", r["p50"], "ms", goal="< 1"),
-            Figure(f"latency p99 at {rate:.0f} Hz", r["p99"], "ms"),
-            Figure(f"samples without ins/odom at {rate:.0f} Hz", r["dropped"], "samples",
-                   goal="0"),
-        ]
+        for batch in (1, int(rate * 0.02)):
+            how = "per sample" if batch == 1 else f"batches of {batch} (20 ms, as daq_node)"
+            r = _latency_run(rate, 8.0, batch)
+            figs += [
+                Figure(f"{rate:.0f} Hz {how}: stamp -> ins/odom publication p50", r["pub_p50"],
+                       "ms", baseline=r["tr_p50"], baseline_name="transport alone p50",
+                       goal="< 1" if batch == 1 else ""),
+                Figure(f"{rate:.0f} Hz {how}: stamp -> ins/odom publication p99", r["pub_p99"],
+                       "ms", baseline=r["tr_p99"], baseline_name="transport alone p99"),
+                Figure(f"{rate:.0f} Hz {how}: stamp -> ins/odom reception p50", r["rx_p50"],
+                       "ms"),
+                Figure(f"{rate:.0f} Hz {how}: samples without ins/odom", r["dropped"],
+                       "samples", goal="0"),
+            ]
     return figs
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -179,6 +180,16 @@ def _stamps(rec: NDArray[np.void]) -> Int:
                       + rec["nanosec"].astype(np.int64), dtype=np.int64)
 
 
+@lru_cache(maxsize=64)
+def _imu_dtype(frame_id: str) -> np.dtype[np.void]:
+    return _imu_layout(frame_id).dtype()
+
+
+@lru_cache(maxsize=64)
+def _temperature_dtype(frame_id: str) -> np.dtype[np.void]:
+    return _temperature_layout(frame_id).dtype()
+
+
 def decode_imu(datas: Sequence[bytes]) -> DecodedImu:
     """Decode ``sensor_msgs/Imu`` CDR messages (raises ValueError on a malformed one)."""
     n = len(datas)
@@ -187,7 +198,7 @@ def decode_imu(datas: Sequence[bytes]) -> DecodedImu:
     frame = np.empty(n, dtype=np.intp)
     frames: list[str] = []
     for (length, fid), idx in _groups(datas).items():
-        dt = _imu_layout(fid).dtype()
+        dt = _imu_dtype(fid)
         if dt.itemsize != length:
             raise ValueError(f"an Imu message with frame id {fid!r} has {length} bytes, "
                              f"expected {dt.itemsize}")
@@ -208,7 +219,7 @@ def decode_temperature(datas: Sequence[bytes]) -> DecodedTemperature:
     t = np.empty(n, dtype=np.int64)
     temp = np.empty(n)
     for (length, fid), idx in _groups(datas).items():
-        dt = _temperature_layout(fid).dtype()
+        dt = _temperature_dtype(fid)
         if dt.itemsize != length:
             raise ValueError(f"a Temperature message has {length} bytes, expected {dt.itemsize}")
         rec = np.frombuffer(b"".join([datas[i] for i in idx]), dtype=dt)

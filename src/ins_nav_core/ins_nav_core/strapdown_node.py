@@ -29,6 +29,7 @@ from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rclpy.task import Future
 from sensor_msgs.msg import Imu, Temperature
 from std_srvs.srv import SetBool, Trigger
 
@@ -338,7 +339,27 @@ class StrapdownNode(Node):
         self.diag.publish(level, message, st, name="strapdown_node: navigation")
 
     # ------------------------------------------------------------------ services
-    def _srv_initialize(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+    async def _sleep(self, seconds: float) -> None:
+        """Wait without holding an executor thread (a one-shot timer completes a future)."""
+        fut: Future = Future()
+        timer: Any = None
+
+        def fire() -> None:
+            timer.cancel()
+            if not fut.done():
+                fut.set_result(True)
+
+        timer = self.create_timer(seconds, fire)
+        try:
+            await fut
+        finally:
+            self.destroy_timer(timer)
+
+    async def _srv_initialize(
+        self, req: Trigger.Request, resp: Trigger.Response
+    ) -> Trigger.Response:
+        """Answers once the window is done (a coroutine: the node keeps integrating meanwhile,
+        also on a single-threaded executor)."""
         with self._lock:
             ok, why = self.core.request_initialize()
             gen = self.core.init_generation
@@ -347,7 +368,7 @@ class StrapdownNode(Node):
             resp.success, resp.message = False, why
             return resp
         while True:
-            time.sleep(0.02)
+            await self._sleep(0.02)
             with self._lock:
                 core = self.core
                 if core.init_generation != gen:
@@ -383,7 +404,10 @@ class StrapdownNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(lambda: StrapdownNode(), "strapdown_node", args, threads=3))
+    # A single-threaded executor: every callback of this node is short (ins/initialize waits
+    # as a coroutine), and rclpy's MultiThreadedExecutor added 2–50 ms (p50) of dispatch
+    # latency between a sample's arrival and its ins/odom (bench/bench_nav.py, live latency).
+    sys.exit(run_node(lambda: StrapdownNode(), "strapdown_node", args, threads=1))
 
 
 if __name__ == "__main__":

@@ -11,7 +11,12 @@ import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (
+    Executor,
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
 from rclpy.node import Node
 
 from ins_common.errors import InsError
@@ -31,7 +36,8 @@ def run_node(
     code = 0
     try:
         node = factory()
-        executor = MultiThreadedExecutor(num_threads=threads)
+        executor: Executor = (SingleThreadedExecutor() if threads <= 1
+                              else MultiThreadedExecutor(num_threads=threads))
         executor.add_node(node)
         try:
             executor.spin()
