@@ -389,4 +389,6 @@ class DaqNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(lambda: DaqNode(), "daq_node", args))
+    # Every callback is in the node's default (mutually exclusive) group: one thread does the
+    # same work as two, with less executor overhead per timer tick.
+    sys.exit(run_node(lambda: DaqNode(), "daq_node", args, threads=1))
