@@ -389,6 +389,6 @@ class DaqNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # Every callback is in the node's default (mutually exclusive) group: one thread does the
-    # same work as two, with less executor overhead per timer tick.
-    sys.exit(run_node(lambda: DaqNode(), "daq_node", args, threads=1))
+    # The default two-thread executor: a single-threaded one saves about 1.5 % CPU at 300 Hz but
+    # gave a far worse arrival p99 at 2 kHz in bench_daq (111 and 351 ms against 22 ms).
+    sys.exit(run_node(lambda: DaqNode(), "daq_node", args))
