@@ -205,9 +205,6 @@ def _core_solutions(msgs: list[tuple[str, Any, int]], core: Any) -> list[Any]:
     return outs
 
 
-@pytest.mark.xfail(strict=True, reason="ins_nav_core: after a backward time jump the temperature "
-                   "tracker keeps rejecting samples (dt <= 0) until the stamps pass the old "
-                   "last stamp, so a looped pass runs without temperature compensation")
 def test_looped_pass_with_temperature_compensation_repeats_the_solution(tmp_path: Path) -> None:
     """The core fed the bag twice in log-time order (what ``ins play --loop`` delivers)."""
     from ins_nav_core.replay import load_params

@@ -4,9 +4,17 @@ Per IMU sample, in the order of the paper's 'Espresso' data flow (Appendix A, §
 
 1. checks: non-finite values are rejected and counted; dt comes from the sample stamps; a
    duplicate stamp is rejected, a backward jump or a gap above ``gap_threshold_s`` drops the
-   solution and starts a new initialisation window;
+   solution and starts a new initialisation window; a backward jump also restarts the
+   temperature history (everything keyed on time starts again: a looped bag repeats its
+   solution, compensation included);
 2. temperature compensation relative to the reference taken at initialisation
-   (:mod:`ins_nav_core.compensation`; none while the temperature stream is missing);
+   (:mod:`ins_nav_core.compensation`; none while the temperature stream is missing). Each
+   temperature is applied **by its stamp**, not by its arrival: :meth:`NavCore.add_temperature`
+   queues it and the sample at stamp t is processed with every queued temperature of stamp ≤ t
+   applied (in stamp order) and none later, so the live node and ``ins replay`` give the same
+   solution whatever the interleaving of the two topics, as long as a temperature is handed in
+   before the first IMU sample at or after its stamp (the node holds IMU samples for that, see
+   :class:`TemperatureHold`; the replay looks ahead in the bag);
 3. zero-offset subtraction (the offsets of the initialisation window);
 4. righting (:mod:`ins_nav_core.righting`): a rate correction toward the gravity vector;
 5. attitude update with the mid-interval rate (:mod:`ins_nav_core.mechanisation`);
@@ -35,6 +43,7 @@ Units: SI, stamps in integer nanoseconds; vectors in ``imu_link`` (``_b``) or EN
 
 from __future__ import annotations
 
+import bisect
 import enum
 import math
 from dataclasses import dataclass, field
@@ -51,7 +60,9 @@ from ins_nav_core.errors_model import ErrorModel, ErrorModelConfig
 from ins_nav_core.mechanisation import Mechanisation, make_mechanisation
 from ins_nav_core.righting import Righting, RightingConfig
 
-__all__ = ["NavBlock", "NavConfig", "NavCore", "NavOutput", "NavPhase"]
+__all__ = ["NavBlock", "NavConfig", "NavCore", "NavOutput", "NavPhase", "TemperatureHold"]
+
+_PENDING_MAX = 100_000  # queued temperatures at most (a stream far ahead of the IMU stamps)
 
 
 class NavPhase(enum.Enum):
@@ -230,6 +241,9 @@ class NavCore:
         self.last_event = ""
         self._window: AlignmentWindow | None = None
         self._t_prev_ns: int | None = None
+        # Temperatures waiting for the first IMU sample at or after their stamp, sorted.
+        self._temp_pending: list[tuple[int, float]] = []
+        self._temp_newest_ns: int | None = None  # newest stamp handed in since the last restart
         # The compiled loop's arrays (kernel.py); _k_live: they hold the solution now.
         self._k_live = False
         self._kst = np.zeros(_k.N_STATE)
@@ -262,6 +276,69 @@ class NavCore:
 
     # ------------------------------------------------------------------ inputs
     def add_temperature(self, t_ns: int, temp_c: float) -> None:
+        """Queue a temperature sample: it applies from the first IMU sample with stamp ≥ t_ns."""
+        if not math.isfinite(temp_c):
+            self.counters.temperature_rejected += 1
+            return
+        t_ns = int(t_ns)
+        pend = self._temp_pending
+        if not pend or t_ns >= pend[-1][0]:
+            pend.append((t_ns, temp_c))
+        else:
+            bisect.insort(pend, (t_ns, temp_c))
+        if self._temp_newest_ns is None or t_ns > self._temp_newest_ns:
+            self._temp_newest_ns = t_ns
+        if len(pend) > _PENDING_MAX:
+            self._apply_temperature(*pend.pop(0))
+
+    @property
+    def temperature_newest_ns(self) -> int | None:
+        """The newest temperature stamp handed in since the last backward jump (or None)."""
+        return self._temp_newest_ns
+
+    def temperature_ready_count(self, t_ns: NDArray[np.int64]) -> int:
+        """How many leading samples of ``t_ns`` (the next IMU stamps, in order) already have
+        every temperature of stamp ≤ theirs handed in, judged by the newest temperature stamp of
+        their epoch (after a backward jump: of the temperatures queued at stamps before it)."""
+        n = len(t_ns)
+        prev = self._t_prev_ns
+        newest = self._temp_newest_ns
+        start = 0
+        while start < n:
+            t0 = int(t_ns[start])
+            if prev is not None and t0 < prev:  # a new epoch starts here
+                cand = [t for t, _ in self._temp_pending if t <= prev]
+                newest = max(cand) if cand else None
+            seg = t_ns[start:]
+            back = np.flatnonzero(seg[1:] < seg[:-1])
+            end = n if len(back) == 0 else start + int(back[0]) + 1
+            if newest is None:
+                return start
+            ok = t_ns[start:end] <= newest
+            if not ok.all():
+                return start + int(np.argmin(ok))
+            prev = int(t_ns[end - 1])
+            start = end
+        return n
+
+    def _apply_temperatures(self, upto_ns: int) -> None:
+        pend = self._temp_pending
+        k = 0
+        while k < len(pend) and pend[k][0] <= upto_ns:
+            k += 1
+        done, self._temp_pending = pend[:k], pend[k:]
+        for t, c in done:
+            self._apply_temperature(t, c)
+
+    def _temperature_epoch(self, t_prev_ns: int) -> None:
+        """The IMU stamps jumped back from ``t_prev_ns``: the temperature history restarts;
+        queued temperatures stamped after ``t_prev_ns`` belong to the old pass and are dropped,
+        those before it (handed in ahead of the jump) to the new one."""
+        self.temperature.reset()
+        self._temp_pending = [p for p in self._temp_pending if p[0] <= t_prev_ns]
+        self._temp_newest_ns = self._temp_pending[-1][0] if self._temp_pending else None
+
+    def _apply_temperature(self, t_ns: int, temp_c: float) -> None:
         if not self.temperature.update(t_ns, temp_c):
             self.counters.temperature_rejected += 1
             return
@@ -287,6 +364,8 @@ class NavCore:
             self.counters.rejected_nonfinite += 1
             return None
         t_prev = self._t_prev_ns
+        if t_prev is not None and t_ns < t_prev:
+            self._temperature_epoch(t_prev)
         if t_prev is not None and self.phase is not NavPhase.WAITING:
             if t_ns == t_prev:
                 self.counters.rejected_duplicate += 1
@@ -298,6 +377,8 @@ class NavCore:
                 self.counters.resets_gap += 1
                 self._restart(f"gap of {(t_ns - t_prev) * 1e-9:.3f} s in the data")
         self._t_prev_ns = t_ns
+        if self._temp_pending and self._temp_pending[0][0] <= t_ns:
+            self._apply_temperatures(t_ns)
         phase = self.phase
         if phase is NavPhase.NAVIGATING:
             return self._navigate(t_ns, t_prev, ax, ay, az, wx, wy, wz)
@@ -515,13 +596,32 @@ class NavCore:
         out = np.empty((n, _k.N_OUT))
         cov = np.empty((n, _k.N_COV))
         valid = np.zeros(n, dtype=np.bool_)
+        monotone = n < 2 or bool(np.all(t_ns[1:] > t_ns[:-1]))
+        gap_ns = self.config.gap_threshold_s * 1e9
         i = 0
         while i < n:
             if self.phase is NavPhase.NAVIGATING:
+                pend = self._temp_pending
+                end = n
+                if pend:
+                    t_i, t_prev = int(t_ns[i]), self._t_prev_ns
+                    if pend[0][0] <= t_i and t_prev is not None and t_prev < t_i \
+                            and t_i - t_prev <= gap_ns:
+                        self._apply_temperatures(t_i)  # what add_imu would do at sample i
+                    if pend := self._temp_pending:
+                        # the compiled loop stops before the next temperature's stamp
+                        tp = pend[0][0]
+                        if monotone:
+                            end = int(np.searchsorted(t_ns, tp, side="left"))
+                        else:
+                            hit = t_ns[i:] >= tp
+                            end = i + int(np.argmax(hit)) if hit.any() else n
+                        end = max(end, i)
                 if not self._k_live:
                     self._push()
-                j = _k.navigate_block(t_ns, imu, self._kst, self._kints, self._kernel_inputs(),
-                                      self._kcfg, self.errors.P, out, cov, i)
+                j = _k.navigate_block(t_ns[:end], imu[:end], self._kst, self._kints,
+                                      self._kernel_inputs(), self._kcfg, self.errors.P, out,
+                                      cov, i)
                 if j > i:
                     valid[i:j] = True
                     self.counters.samples += j - i
@@ -530,6 +630,8 @@ class NavCore:
                     i = j
                     if i >= n:
                         break
+                    if j == end:
+                        continue  # not an event: the next temperature is due at sample j
             row = imu[i].tolist()
             o = self.add_imu(int(t_ns[i]), row[0], row[1], row[2], row[3], row[4], row[5])
             if o is not None:
@@ -637,3 +739,72 @@ class NavCore:
         c[_k.C_ABSD], c[_k.C_GBSD] = ec.accel_bias_stddev_m_s2, ec.gyro_bias_stddev_rad_s
         c[_k.C_ABW], c[_k.C_GBW] = ec.accel_bias_walk, ec.gyro_bias_walk
         return c
+
+
+class TemperatureHold:
+    """Holds IMU samples until the temperature of their stamp has been handed in (the node).
+
+    The live node receives ``imu/data_raw`` and ``imu/temperature`` on two topics, in any
+    interleaving. A sample whose stamp is beyond the newest temperature stamp (of its epoch,
+    :meth:`NavCore.temperature_ready_count`) is held for at most ``wait_s`` on the caller's
+    arrival clock, then processed with the latest temperature there is. Nothing is held while
+    compensation is off or no temperature arrived for ``temperature_timeout_s`` (a missing
+    stream: no compensation, no added latency). Time is an argument (``now_ns``, the node's
+    monotonic clock); ``tag`` is the caller's per-sample value (the node: its frame id index).
+    """
+
+    def __init__(self, core: NavCore, wait_s: float) -> None:
+        self.core = core
+        self.wait_ns = int(wait_s * 1e9)
+        self.alive_ns = int(core.config.temperature_timeout_s * 1e9)
+        self._last_temp_ns: int | None = None
+        self._t: list[NDArray[np.int64]] = []
+        self._imu: list[NDArray[np.float64]] = []
+        self._tag: list[NDArray[np.int64]] = []
+        self._arr: list[NDArray[np.int64]] = []
+
+    @property
+    def held(self) -> int:
+        return sum(len(t) for t in self._t)
+
+    def add_temperature(self, t_ns: int, temp_c: float, now_ns: int) -> None:
+        self.core.add_temperature(t_ns, temp_c)
+        self._last_temp_ns = now_ns
+
+    def add_imu(self, t_ns: NDArray[np.int64], imu: NDArray[np.float64],
+                tag: NDArray[np.int64], now_ns: int) -> None:
+        self._t.append(np.asarray(t_ns, dtype=np.int64))
+        self._imu.append(np.asarray(imu, dtype=np.float64).reshape(-1, 6))
+        self._tag.append(np.asarray(tag, dtype=np.int64))
+        self._arr.append(np.full(len(t_ns), now_ns, dtype=np.int64))
+
+    def release(self, now_ns: int) -> list[tuple[NDArray[np.int64], NavBlock]]:
+        """Process every sample that may go now; returns (tags, solutions) per processed run."""
+        if not self._t:
+            return []
+        t = np.concatenate(self._t) if len(self._t) > 1 else self._t[0]
+        imu = np.concatenate(self._imu) if len(self._imu) > 1 else self._imu[0]
+        tag = np.concatenate(self._tag) if len(self._tag) > 1 else self._tag[0]
+        arr = np.concatenate(self._arr) if len(self._arr) > 1 else self._arr[0]
+        core = self.core
+        hold = (core.comp_model is not None and self.wait_ns > 0
+                and self._last_temp_ns is not None
+                and now_ns - self._last_temp_ns <= self.alive_ns)
+        done: list[tuple[NDArray[np.int64], NavBlock]] = []
+        i, n = 0, len(t)
+        while i < n:
+            if hold:
+                ready = core.temperature_ready_count(t[i:])
+                expired = int(np.searchsorted(arr[i:], now_ns - self.wait_ns, side="right"))
+                c = max(ready, expired)
+            else:
+                c = n - i
+            if c == 0:
+                break
+            done.append((tag[i:i + c], core.add_imu_block(t[i:i + c], imu[i:i + c])))
+            i += c
+        if i >= n:
+            self._t, self._imu, self._tag, self._arr = [], [], [], []
+        else:
+            self._t, self._imu, self._tag, self._arr = [t[i:]], [imu[i:]], [tag[i:]], [arr[i:]]
+        return done
