@@ -389,6 +389,7 @@ class DaqNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    # The default two-thread executor: a single-threaded one saves about 1.5 % CPU at 300 Hz but
-    # gave a far worse arrival p99 at 2 kHz in bench_daq (111 and 351 ms against 22 ms).
+    # The default two-thread executor. A single-threaded one saved about 1.5 % CPU at 300 Hz;
+    # its 2 kHz arrival p99 in bench_daq (111, 351 ms) was worse than the two-thread runs then
+    # (20, 22 ms) but within their scatter later (107 ms) on the shared machine: not adopted.
     sys.exit(run_node(lambda: DaqNode(), "daq_node", args))
