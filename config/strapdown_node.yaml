@@ -63,6 +63,11 @@
     compensation_file: ""
     # No imu/temperature for this long: compensation off (with a diagnostic), s, range 0.1 .. 60.
     temperature_timeout_s: 2.0
+    # Hold an IMU sample at most this long (wall time, steady clock) for the temperature sample
+    # of its stamp, so that each temperature applies by its stamp whatever the arrival order of
+    # imu/data_raw and imu/temperature (live == ins replay). Only while temperatures arrive and
+    # compensation is on; 0 = never hold. Adds at most this latency to ins/odom. s, 0 .. 1.
+    temperature_sync_wait_s: 0.05
 
     # --- robustness ---------------------------------------------------------------------------
     # A gap between IMU stamps above this resets the navigation and re-initialises, s,

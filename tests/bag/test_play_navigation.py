@@ -8,12 +8,11 @@ share one core and take the same IMU samples in the same order, so with the temp
 compensation off the solutions are the same to rounding; the second pass (stamps jump back 8 s)
 must reset the node, initialise it again and give the same solution again.
 
-Why the live test runs with ``compensation: false``: with it on, (1) the live solution depends on
-where each temperature sample falls between IMU samples (the node drains its IMU queue in batches,
-the replay goes by log time; about 1 mm after 6 s here), and (2) after a loop the core rejects
-every temperature sample until the stamps pass the previous pass's last stamp, so pass 2 runs
-without compensation (0.09 m off after 6 s). (2) is a bug in ``ins_nav_core`` reproduced
-deterministically, without ROS, by the strict xfail test at the end of this file.
+The live test runs with the temperature compensation on (the default): the core applies each
+temperature by its stamp and the node holds an IMU sample until the temperature of its stamp
+has arrived (``temperature_sync_wait_s``), so the interleaving of the two topics does not
+matter; after the loop the core restarts its temperature history with the navigation, so pass 2
+repeats pass 1. The core alone, without ROS, is checked for the loop by the last test here.
 """
 
 from __future__ import annotations
@@ -42,8 +41,8 @@ RATE_HZ = 200.0
 DURATION_S = 8.0
 T0_NS = 1_700_000_000_000_000_000
 INIT_S = 2.0
-# Tolerances: the two paths run the same float64 code on the same samples (no temperature
-# compensation, see above) and the messages carry float64: the same solution, to rounding.
+# Tolerances: the two paths run the same float64 code on the same samples with the same
+# temperatures applied at the same stamps, and the messages carry float64: the same solution.
 POS_TOL_M = 1e-9
 VEL_TOL_M_S = 1e-9
 QUAT_TOL = 1e-12
@@ -114,12 +113,10 @@ def test_play_clock_loop_through_strapdown_node_matches_replay(
 
     out = tmp_path / "replay.mcap"
     rep = procs.start("ins_bringup", "ins", ["replay", str(bag), "-o", str(out),
-                                             "--set", f"init_duration_s={INIT_S}",
-                                             "--set", "compensation=false"],
+                                             "--set", f"init_duration_s={INIT_S}"],
                       name="replay")
     node_proc = procs.start("ins_nav_core", "strapdown_node", [
-        "--ros-args", "-p", "use_sim_time:=true", "-p", f"init_duration_s:={INIT_S}",
-        "-p", "compensation:=false"],
+        "--ros-args", "-p", "use_sim_time:=true", "-p", f"init_duration_s:={INIT_S}"],
         name="strapdown")
     probe = ros.node("bag_test_nav_sink")
     passes: list[list[Odometry]] = []  # the node's ins/odom, split where the stamps go back

@@ -10,8 +10,10 @@ then ``--set`` overrides, each validated like the node validates them.
 Bag I/O uses :mod:`ins_bag` (reader and crash-safe writer). Messages are processed in log-time
 order, as the live node receives them, in batches of ``BATCH`` messages: the inputs are decoded
 for the whole batch with :mod:`ins_nav_core.cdr` (rclpy as the fallback for anything else than
-little-endian CDR), each run of IMU samples between two temperature samples goes through
-:meth:`NavCore.add_imu_block` (the live node's core and compiled loop), and the outputs are
+little-endian CDR), the temperatures are handed to the core, which applies each by its stamp
+(the sample at stamp t uses the latest temperature of stamp ≤ t, as the live node does), the IMU
+samples go through :meth:`NavCore.add_imu_block` (the live node's core and compiled loop), and
+samples beyond the newest temperature stamp wait for the next batch; the outputs are
 encoded for the whole batch from byte templates identical to the node's messages
 (``tests/nav/test_cdr.py``).
 """
@@ -65,6 +67,16 @@ class _Replayer:
         self.k = 0  # solutions so far (publish_every)
         self.imu_frame = "imu_link"  # the last non-empty input frame id
         self.enc = cdr.Encoder(ODOM_FRAME, BASE_FRAME)
+        # IMU samples held for the temperature of their stamp (see process), with their epoch
+        self.h_t = np.zeros(0, dtype=np.int64)
+        self.h_imu = np.zeros((0, 6))
+        self.h_lt = np.zeros(0, dtype=np.int64)
+        self.h_fr: list[str] = []
+        self.h_ep = np.zeros(0, dtype=np.int64)
+        self.prev_imu = -(2**62)
+        self.prev_temp = -(2**62)
+        self.imu_epoch = 0
+        self.temp_epoch = 0
 
     @staticmethod
     def _decode_imu(datas: list[bytes]) -> cdr.DecodedImu:
@@ -94,46 +106,92 @@ class _Replayer:
                           for m in msgs], dtype=np.int64),
                 np.array([float(m.temperature) for m in msgs], dtype=np.float64))
 
-    def process(self, batch: list[BagMessage]) -> int:
-        """Navigate and write one batch; returns the number of solutions written."""
+    def process(self, batch: list[BagMessage], final: bool = False) -> int:
+        """Navigate and write one batch; returns the number of solutions written.
+
+        Temperatures apply by stamp (the core's queue): before the IMU samples of an epoch (the
+        stretch between two backward jumps) the core is handed every temperature of that epoch
+        in the batch, and IMU samples at the end of the batch whose stamps are beyond the newest
+        temperature stamp wait for the next batch (unless the temperature stream stopped for
+        ``temperature_timeout_s``, or ``final``) — the live node's hold, looking ahead in the bag.
+        """
         is_imu = [m.topic == self.imu_topic for m in batch]
         imu_pos = [i for i, f in enumerate(is_imu) if f]
         temp_pos = [i for i, f in enumerate(is_imu) if not f]
-        imu = self._decode_imu([batch[i].data for i in imu_pos])
+        dimu = self._decode_imu([batch[i].data for i in imu_pos])
         temp = self._decode_temperature([batch[i].data for i in temp_pos])
-        log_t = np.array([batch[i].log_time_ns for i in imu_pos], dtype=np.int64)
+        names = dimu.frames
+        t_all = np.concatenate([self.h_t, dimu.t_ns])
+        imu_all = np.concatenate([self.h_imu, dimu.imu.reshape(-1, 6)])
+        lt_all = np.concatenate([self.h_lt, np.array([batch[i].log_time_ns for i in imu_pos],
+                                                     dtype=np.int64)])
+        fr_all = self.h_fr + [names[f] for f in dimu.frame.tolist()]
         core = self.core
+        # epochs, counted over the whole run (a jump may fall on a batch boundary)
+        nh = len(self.h_t)
+        prev = np.concatenate([[self.prev_imu], t_all[:-1]]) if len(t_all) else t_all
+        jump = (t_all < prev) if len(t_all) else np.zeros(0, dtype=np.bool_)
+        jump[:nh] = False  # held samples were counted already
+        imu_ep = self.imu_epoch + np.cumsum(jump) if len(t_all) else np.zeros(0, np.int64)
+        if nh:
+            imu_ep[:nh] = self.h_ep
+        tp = np.concatenate([[self.prev_temp], temp.t_ns[:-1]]) if len(temp.t_ns) else temp.t_ns
+        temp_ep = self.temp_epoch + np.cumsum(temp.t_ns < tp) if len(temp.t_ns) else \
+            np.zeros(0, np.int64)
+        if len(t_all):
+            self.prev_imu = int(t_all[-1])
+            self.imu_epoch = int(imu_ep[-1])
+        if len(temp.t_ns):
+            self.prev_temp = int(temp.t_ns[-1])
+            self.temp_epoch = int(temp_ep[-1])
+        n_all = len(t_all)
+        valid = np.zeros(n_all, dtype=np.bool_)
         outs: list[NDArray[np.float64]] = []
         covs: list[NDArray[np.float64]] = []
-        valid = np.zeros(len(imu_pos), dtype=np.bool_)
-        imu_at = np.asarray(imu_pos, dtype=np.int64)
-        j = 0  # next IMU sample
-        for k, tp in enumerate([*temp_pos, len(batch)]):
-            stop = int(np.searchsorted(imu_at, tp)) if tp < len(batch) else len(imu_pos)
-            if stop > j:
-                blk = core.add_imu_block(imu.t_ns[j:stop], imu.imu[j:stop])
-                valid[j:stop] = blk.valid
+        tk = 0  # next temperature
+        i = 0
+        hold_from = n_all
+        while i < n_all:
+            e = int(imu_ep[i])
+            j = i + int(np.searchsorted(imu_ep[i:], e, side="right"))
+            while tk < len(temp_ep) and temp_ep[tk] <= e:
+                core.add_temperature(int(temp.t_ns[tk]), float(temp.temp_c[tk]))
+                tk += 1
+            stop = j
+            newest = core.temperature_newest_ns
+            if j == n_all and not final and core.comp_model is not None and newest is not None:
+                r = i + core.temperature_ready_count(t_all[i:j])
+                if r < j and (int(t_all[r]) - newest) * 1e-9 <= core.config.temperature_timeout_s:
+                    stop = hold_from = r
+            if stop > i:
+                blk = core.add_imu_block(t_all[i:stop], imu_all[i:stop])
+                valid[i:stop] = blk.valid
                 outs.append(blk.out[blk.valid])
                 covs.append(blk.cov[blk.valid])
-                j = stop
-            if tp < len(batch):
-                core.add_temperature(int(temp.t_ns[k]), float(temp.temp_c[k]))
+            i = j
+        while tk < len(temp_ep):
+            core.add_temperature(int(temp.t_ns[tk]), float(temp.temp_c[tk]))
+            tk += 1
+        self.h_t, self.h_imu = t_all[hold_from:], imu_all[hold_from:]
+        self.h_lt, self.h_fr = lt_all[hold_from:], fr_all[hold_from:]
+        self.h_ep = imu_ep[hold_from:]
+        t_done, lt_done, fr_done = t_all[:hold_from], lt_all[:hold_from], fr_all[:hold_from]
+        valid = valid[:hold_from]
         # imu/data carries the last non-empty input frame id at each sample.
-        names = imu.frames
-        nonempty = np.array([names[f] != "" for f in imu.frame.tolist()], dtype=np.bool_)
-        last = np.where(nonempty, np.arange(len(imu_pos)), -1)
-        last = np.maximum.accumulate(last) if len(last) else last
-        frame_at = [names[int(imu.frame[i])] if i >= 0 else self.imu_frame
-                    for i in last.tolist()]
-        if frame_at:
-            self.imu_frame = frame_at[-1]
+        frame_at: list[str] = []
+        frame = self.imu_frame
+        for f in fr_done:
+            if f:
+                frame = f
+            frame_at.append(frame)
+        self.imu_frame = frame
         n = int(valid.sum())
         if n == 0:
             return 0
         out = np.concatenate(outs)
         cov = np.concatenate(covs)
-        t = imu.t_ns[valid]
-        lt = log_t[valid].tolist()
+        t = t_done[valid]
+        lt = lt_done[valid].tolist()
         frames = [f for f, v in zip(frame_at, valid.tolist(), strict=True) if v]
         ks = self.k + np.arange(1, n + 1)
         self.k += n
@@ -242,11 +300,10 @@ def run(args: argparse.Namespace) -> int:
                     if bar is not None:
                         bar.update(len(batch))
                     batch = []
-            if batch:
-                n_in += len(batch)
-                n_out += rp.process(batch)
-                if bar is not None:
-                    bar.update(len(batch))
+            n_in += len(batch)
+            n_out += rp.process(batch, final=True)
+            if batch and bar is not None:
+                bar.update(len(batch))
             if bar is not None:
                 bar.close()
             bag.add_metadata("ins_replay", {

@@ -11,8 +11,12 @@ Data path (for latency and CPU): the subscriptions take the CDR bytes (``raw``);
 dispatch takes every sample already waiting (temperature first), decodes them together with
 :mod:`ins_nav_core.cdr`, runs them through :meth:`NavCore.add_imu_block` (the compiled loop
 ``ins replay`` uses) and publishes the outputs as CDR bytes from the same templates as ``ins
-replay``. The message conversions ``to_odometry``, ``to_imu``, ``to_attitude`` are the reference
-the templates are tested against (``tests/nav/test_cdr.py``).
+replay``. Temperatures apply by stamp (:class:`ins_nav_core.core.TemperatureHold`): a sample
+whose stamp is beyond the newest temperature stamp is held at most ``temperature_sync_wait_s``
+(steady clock; a timer releases it) for the temperature of its stamp, so the solution does not
+depend on the arrival order of the two topics. The message conversions ``to_odometry``,
+``to_imu``, ``to_attitude`` are the reference the templates are tested against
+(``tests/nav/test_cdr.py``).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.task import Future
@@ -42,7 +47,14 @@ from ins_common.ros.runner import run_node
 from ins_common.ros.stamps import ns_to_stamp, stamp_to_ns
 from ins_nav_core import cdr
 from ins_nav_core.compensation import CompensationModel, load_compensation
-from ins_nav_core.core import NavBlock, NavConfig, NavCore, NavOutput, NavPhase
+from ins_nav_core.core import (
+    NavBlock,
+    NavConfig,
+    NavCore,
+    NavOutput,
+    NavPhase,
+    TemperatureHold,
+)
 from ins_nav_core.kernel import warm_up
 
 __all__ = [
@@ -81,6 +93,9 @@ PARAMS: list[Param] = [
     Param("compensation", bool, "apply the temperature compensation"),
     Param("compensation_file", str, "compensation model file (empty: installed default)"),
     Param("temperature_timeout_s", float, "temperature stream timeout, s", min=0.1, max=60.0),
+    Param("temperature_sync_wait_s", float,
+          "hold an IMU sample at most this long for the temperature of its stamp, s",
+          min=0.0, max=1.0),
     Param("gap_threshold_s", float, "IMU gap that resets the navigation, s", min=0.01, max=60.0),
     Param("singular_pitch_deg", float, "Euler singularity warning pitch, deg", min=45.0,
           max=89.9),
@@ -176,6 +191,10 @@ class StrapdownNode(Node):
         self._last_sample_wall = 0.0
         self._imu_frame = "imu_link"
         self._enc = cdr.Encoder(ODOM_FRAME, BASE_FRAME)
+        self._hold = TemperatureHold(self.core, float(p["temperature_sync_wait_s"]))
+        self._frames: dict[str, int] = {}
+        self._frame_names: list[str] = []
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         warm_up()  # compile or load the compiled loop now, not on the first sample
         depth = int(p["queue_depth"])
         sub_qos = best_effort(depth) if p["best_effort"] else reliable(depth)
@@ -197,6 +216,10 @@ class StrapdownNode(Node):
         self.diag = DiagnosticsPublisher(self, "strapdown")
         self.create_timer(float(p["diagnostics_period_s"]), self._publish_diagnostics,
                           callback_group=data_group)
+        wait = float(p["temperature_sync_wait_s"])
+        if wait > 0:  # releases held samples when no more messages come (steady clock)
+            self.create_timer(max(0.002, wait / 4), self._release_held,
+                              callback_group=data_group, clock=self._steady)
         self.get_logger().info(
             f"strapdown_node: mechanisation {p['mechanisation']}, righting {p['righting']}, "
             f"init {p['init_mode']} over {p['init_duration_s']} s"
@@ -217,9 +240,8 @@ class StrapdownNode(Node):
     def _on_imu(self, data: bytes) -> None:
         """Integrate this sample and every sample already waiting (one executor dispatch per
         batch instead of per sample: the executor's per-callback overhead would otherwise limit
-        the node to a few hundred samples per second). Waiting temperature samples are applied
-        in stamp order between the IMU samples (before the first IMU sample with a stamp at or
-        after theirs), as ``ins replay`` applies them in the order of a recording."""
+        the node to a few hundred samples per second). Waiting temperature samples are handed
+        to the core first; the core applies each by its stamp."""
         temps: list[bytes] = []
         while (tm := self._take(self._temp_sub)) is not None:
             temps.append(tm)
@@ -244,34 +266,41 @@ class StrapdownNode(Node):
                            m.angular_velocity.y, m.angular_velocity.z] for m in msgs]),
                 np.array([frames.index(m.header.frame_id) for m in msgs], dtype=np.intp),
                 frames)
-        n = len(dec.t_ns)
-        valid = np.zeros(n, dtype=np.bool_)
-        out = np.empty((n, 22))
-        cov = np.empty((n, 83))
+        ids = []
+        for name in dec.frames:
+            if name not in self._frames:
+                self._frames[name] = len(self._frame_names)
+                self._frame_names.append(name)
+            ids.append(self._frames[name])
+        tags = np.asarray(ids, dtype=np.int64)[dec.frame] if len(ids) else \
+            np.zeros(len(dec.t_ns), dtype=np.int64)
+        now = self._steady.now().nanoseconds
         with self._lock:
             self._last_sample_wall = time.monotonic()
+            for t_temp, temp_c in temps:
+                self._hold.add_temperature(t_temp, temp_c, now)
+            self._hold.add_imu(dec.t_ns, dec.imu, tags, now)
+        self._release(now)
+
+    def _release_held(self) -> None:
+        if self._hold.held:
+            self._release(self._steady.now().nanoseconds)
+
+    def _release(self, now: int) -> None:
+        with self._lock:
             before = self.core.last_event
-            j = 0
-            for t_temp, temp_c in sorted(temps):
-                stop = j
-                while stop < n and dec.t_ns[stop] < t_temp:
-                    stop += 1
-                if stop > j:
-                    b = self.core.add_imu_block(dec.t_ns[j:stop], dec.imu[j:stop])
-                    valid[j:stop], out[j:stop], cov[j:stop] = b.valid, b.out, b.cov
-                    j = stop
-                self.core.add_temperature(t_temp, temp_c)
-            if j < n:
-                b = self.core.add_imu_block(dec.t_ns[j:], dec.imu[j:])
-                valid[j:], out[j:], cov[j:] = b.valid, b.out, b.cov
+            runs = self._hold.release(now)
             event = self.core.last_event
-        blk = NavBlock(dec.t_ns, valid, out, cov)
         if event != before and event:
             self.get_logger().info(event)
+        for tags, blk in runs:
+            self._publish(tags, blk)
+
+    def _publish(self, tags: np.ndarray, blk: NavBlock) -> None:
         frame = self._imu_frame
-        names = dec.frames
+        names = self._frame_names
         frame_at: list[str] = []
-        for f in dec.frame.tolist():
+        for f in tags.tolist():
             if names[f]:
                 frame = names[f]
             frame_at.append(frame)
@@ -302,10 +331,15 @@ class StrapdownNode(Node):
             self.pub_att.publish(att[i])
 
     def _on_temperature(self, data: bytes) -> None:
-        samples = self._decode_temperatures([data])
+        datas = [data]
+        while (tm := self._take(self._temp_sub)) is not None:
+            datas.append(tm)
+        samples = self._decode_temperatures(datas)
+        now = self._steady.now().nanoseconds
         with self._lock:
             for t_ns, temp_c in samples:
-                self.core.add_temperature(t_ns, temp_c)
+                self._hold.add_temperature(t_ns, temp_c, now)
+        self._release(now)
 
     @staticmethod
     def _decode_temperatures(datas: list[bytes]) -> list[tuple[int, float]]:
