@@ -21,6 +21,7 @@ GRAPH_TOPICS: dict[str, str] = {
     "ins/odom": "nav_msgs/msg/Odometry",
     "imu/data": "sensor_msgs/msg/Imu",
     "ins/attitude": "geometry_msgs/msg/Vector3Stamped",
+    "sim/truth": "nav_msgs/msg/Odometry",  # simulated runs only (daq_node backend sim)
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 LATCHED_TOPICS = ("imu/board_calibration",)
