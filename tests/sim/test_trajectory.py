@@ -92,3 +92,11 @@ def test_drive_is_continuous_and_returns_to_rest() -> None:
 def test_unknown_scenario_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match="unknown scenario 'nope'"):
         make_trajectory("nope")
+
+
+def test_gyrating_deflections_stay_within_the_amplitudes() -> None:
+    traj = make_trajectory("gyrating", gyrate_amplitude_deg=70.0)
+    e = np.degrees(traj.sample(np.arange(0.0, 300.0, 0.01)).euler_rad)
+    peak = np.abs(e).max(axis=0)
+    assert peak[0] == pytest.approx(70.0, abs=0.5)  # bank reaches the paper's 70°
+    assert peak[0] <= 70.0 + 1e-9 and peak[1] <= 56.0 + 1e-9 and peak[2] <= 35.0 + 1e-9

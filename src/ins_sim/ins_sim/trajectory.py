@@ -184,15 +184,15 @@ def _gyrating(
     """Slow gyrating hand motion about a fixed point (the paper's dynamic test, §7.2)."""
     w = 2.0 * math.pi / period_s
     amps = np.radians([amp_bank_deg, amp_pitch_deg, amp_heading_deg])
-    # Incommensurate frequencies and phases so the motion gyrates rather than rocks.
+    # Incommensurate frequencies so the motion gyrates rather than rocks; every angle starts at
+    # zero and stays within its amplitude (|pitch| ≤ 0.8·70° = 56°, clear of the singularity).
     freqs = np.array([w, w * 1.31, w * 0.73])
-    phases = np.array([0.0, math.pi / 2, math.pi / 3])
 
     def motion(t: Array) -> _Motion:
         env, denv = _smoothstep(t, rest_s, ramp_s)
         tau = np.maximum(t - rest_s, 0.0)[:, None]
-        s = np.sin(freqs * tau + phases) - np.sin(phases)
-        c = np.cos(freqs * tau + phases) * freqs
+        s = np.sin(freqs * tau)
+        c = np.cos(freqs * tau) * freqs
         moving = (t > rest_s)[:, None]
         e = amps * env[:, None] * s
         de = amps * (denv[:, None] * s + env[:, None] * np.where(moving, c, 0.0))
