@@ -116,7 +116,8 @@ def _write_input_bag(path: Path, d: navdata.ImuData) -> int:
 @case("nav_replay_throughput")
 def replay_throughput() -> list[Figure]:
     """``ins replay`` end to end from an MCAP file (300 s at 300 Hz) vs reading+decoding only,
-    with the parts: read + decode, BagWriter alone, and the start-up (numba load)."""
+    with the parts: read + decode, BagWriter alone (``write`` per message vs ``write_many`` in
+    replay's batches), and the start-up (numba load)."""
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Imu
 
@@ -159,6 +160,18 @@ def replay_throughput() -> list[Figure]:
             for topic, data, lt in msgs:
                 bag.write(topic, data, lt)
             write_only = n / (time.perf_counter() - t0)
+        # the same messages in replay's batches (3 * BATCH messages per write_many call)
+        topics = [m[0] for m in msgs]
+        datas = [m[1] for m in msgs]
+        lts = np.array([m[2] for m in msgs], dtype=np.int64)
+        with BagWriter(Path(tmp) / "wm.mcap", compression="zstd", fsync=False) as bag:
+            for topic, msgtype in replay.OUT_TOPICS.items():
+                bag.add_channel(topic, msgtype)
+            step = 3 * replay.BATCH
+            t0 = time.perf_counter()
+            for i in range(0, len(msgs), step):
+                bag.write_many(topics[i:i + step], datas[i:i + step], lts[i:i + step])
+            write_many = n / (time.perf_counter() - t0)
     figs += [
         Figure("ins replay, 3 outputs per sample (steady state, 300 s bag)", n / run_s,
                "samples/s", baseline=base, baseline_name="read + rclpy deserialise only",
@@ -169,6 +182,8 @@ def replay_throughput() -> list[Figure]:
         Figure("read + decode (ins_nav_core.cdr)", fast_read, "samples/s", baseline=base,
                baseline_name="read + rclpy deserialise only"),
         Figure("BagWriter.write of the 3 outputs alone", write_only, "samples/s"),
+        Figure("BagWriter.write_many of the 3 outputs alone", write_many, "samples/s",
+               baseline=write_only, baseline_name="BagWriter.write per message"),
     ]
     return figs
 

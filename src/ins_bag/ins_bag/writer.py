@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import itertools
 import os
 import struct
 import time
@@ -40,9 +41,13 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
+import numpy as np
 import yaml
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType
 from mcap.writer import Writer as _McapWriter
+from numpy.typing import NDArray
 
 from ins_bag.errors import BagWriteError
 from ins_bag.qos import OfferedQos, dump_qos
@@ -67,6 +72,29 @@ def header_stamp_ns(cdr: bytes) -> int | None:
     sec, nanosec = struct.unpack_from(fmt, cdr, 4)
     t = sec * 1_000_000_000 + nanosec
     return t if t >= 0 else 0
+
+
+# Message record as laid out in a chunk: opcode, record length, then the Message fields
+# (channel id u16, sequence u32, log time u64, publish time u64) and the data.
+_MSG_HEAD = np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"),
+                      ("log", "<u8"), ("pub", "<u8")])
+_MSG_HEAD_SIZE = _MSG_HEAD.itemsize  # 31 = 9 (record prefix) + 22 (message fields)
+assert _MSG_HEAD_SIZE == 31
+
+
+class _PackedMessageIndex(MessageIndex):
+    """A chunk's message index for one channel, written with one ``struct.pack``.
+
+    Same record as :class:`mcap.records.MessageIndex` (the library writes each entry with two
+    ``struct.pack`` calls, which dominates the cost of large batches).
+    """
+
+    def write(self, stream: Any) -> None:
+        n = len(self.records)
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write(struct.pack("<HI", self.channel_id, n * 16))
+        stream.write(struct.pack(f"<{2 * n}Q", *itertools.chain.from_iterable(self.records)))
+        stream.finish_record()
 
 
 @dataclass
@@ -297,6 +325,184 @@ class BagWriter:
         cur.end_ns = log_time_ns if cur.end_ns is None else max(cur.end_ns, log_time_ns)
         self._dirty = True
         self.maybe_flush()
+
+    def write_many(
+        self,
+        topic: str | Sequence[str],
+        datas: Sequence[bytes],
+        log_times_ns: Sequence[int] | NDArray[np.integer[Any]],
+        publish_times_ns: Sequence[int] | NDArray[np.integer[Any]] | None = None,
+        sequences: Sequence[int] | NDArray[np.integer[Any]] | None = None,
+    ) -> None:
+        """Append a batch of messages, as ``write`` called for each in turn would.
+
+        ``topic`` is one declared topic for the whole batch, or one per message (so messages of
+        several topics keep their interleaving in the file). The records land in the file in the
+        order given, with the same log and publish times, message indexes, chunk statistics and
+        chunk boundaries (a chunk is closed after the message that takes it past ``chunk_size``)
+        as ``write`` gives; the time-based flush is checked once after the batch. With splitting
+        enabled each message goes through ``write`` (a split may fall inside the batch).
+        """
+        self._check_usable()
+        n = len(datas)
+        topics: Sequence[str] = [topic] * n if isinstance(topic, str) else topic
+        if len(topics) != n or len(log_times_ns) != n or (
+            publish_times_ns is not None and len(publish_times_ns) != n) or (
+            sequences is not None and len(sequences) != n):
+            raise BagWriteError("write_many: topics, datas and times differ in length")
+        if n == 0:
+            return
+        uniq = set(topics)
+        for t in uniq:
+            if t not in self._topics:
+                raise BagWriteError(f"topic {t!r} was not declared with add_channel()")
+        if self._split_size or self._split_duration_ns:
+            for i in range(n):
+                self.write(topics[i], datas[i], int(log_times_ns[i]),
+                           None if publish_times_ns is None else int(publish_times_ns[i]),
+                           0 if sequences is None else int(sequences[i]))
+            return
+        lens = np.fromiter(map(len, datas), dtype=np.int64, count=n)
+        lt = np.maximum(np.asarray(log_times_ns, dtype=np.int64), 0)
+        pt = self._publish_times(topics, uniq, datas, lens, log_times_ns, publish_times_ns)
+        head = np.empty(n, dtype=_MSG_HEAD)
+        head["op"] = int(Opcode.MESSAGE)
+        head["len"] = lens + (_MSG_HEAD_SIZE - 9)
+        if len(uniq) == 1:
+            head["cid"] = self._channel_ids[topics[0]]
+        else:
+            head["cid"] = np.fromiter(map(self._channel_ids.__getitem__, topics),
+                                      dtype=np.uint16, count=n)
+        head["seq"] = 0 if sequences is None else np.asarray(sequences, np.int64) & 0xFFFFFFFF
+        head["log"] = lt
+        head["pub"] = pt
+        sizes = lens + _MSG_HEAD_SIZE
+        mcap = self._mcap
+        assert mcap is not None
+        builder = getattr(mcap, "_Writer__chunk_builder")  # noqa: B009 - name-mangled
+        i = 0
+        while i < n:
+            # as write(): the chunk is closed after the message that takes it past chunk_size
+            base = builder.count
+            ends = base + np.cumsum(sizes[i:])
+            over = int(np.searchsorted(ends, self._chunk_size, side="right"))
+            j = min(n, i + over + 1)
+            offsets = np.concatenate([[base], ends[: j - i - 1]])
+            self._guard(lambda i=i, j=j, offsets=offsets: self._append_records(
+                builder, topics[i:j], datas[i:j], head[i:j], lens[i:j], lt[i:j], offsets))
+            i = j
+        cur = self._files[-1]
+        for t in uniq:
+            k = n if len(uniq) == 1 else int(np.count_nonzero(
+                head["cid"] == self._channel_ids[t]))
+            self._topics[t].count += k
+            cur.per_topic[t] = cur.per_topic.get(t, 0) + k
+        cur.count += n
+        lo, hi = int(lt.min()), int(lt.max())
+        cur.start_ns = lo if cur.start_ns is None else min(cur.start_ns, lo)
+        cur.end_ns = hi if cur.end_ns is None else max(cur.end_ns, hi)
+        self._dirty = True
+        self.maybe_flush()
+
+    def _publish_times(
+        self,
+        topics: Sequence[str],
+        uniq: set[str],
+        datas: Sequence[bytes],
+        lens: NDArray[np.int64],
+        log_times_ns: Sequence[int] | NDArray[np.integer[Any]],
+        publish_times_ns: Sequence[int] | NDArray[np.integer[Any]] | None,
+    ) -> NDArray[np.int64]:
+        """The publish times ``write`` would store (header stamp, else given, else log time)."""
+        given = np.asarray(log_times_ns if publish_times_ns is None else publish_times_ns,
+                           dtype=np.int64)
+        if not any(self._topics[t].header for t in uniq):
+            pt = given
+        else:
+            if all(self._topics[t].header for t in uniq):
+                hdr = np.ones(len(topics), dtype=np.bool_)
+            else:
+                flags = {t: self._topics[t].header for t in uniq}
+                hdr = np.fromiter((flags[t] for t in topics), dtype=np.bool_, count=len(topics))
+            buf = np.frombuffer(b"".join(datas), dtype=np.uint8)
+            starts = np.concatenate([[0], np.cumsum(lens)[:-1]])
+            ok = hdr & (lens >= 12)
+            little = np.zeros(len(topics), dtype=np.bool_)
+            little[ok] = (buf[starts[ok] + 1] & 1).astype(np.bool_)
+            sel = np.flatnonzero(ok & little)
+            raw = buf[starts[sel, None] + np.arange(4, 12)].copy()
+            sec = raw[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
+            nsec = raw[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
+            pt = given.copy()
+            pt[sel] = np.maximum(sec * 1_000_000_000 + nsec, 0)
+            for k in np.flatnonzero(ok & ~little).tolist():  # big-endian CDR: rare
+                stamp = header_stamp_ns(datas[k])
+                if stamp is not None:
+                    pt[k] = stamp
+        if (pt < 0).any():
+            raise BagWriteError("write_many: publish times must be >= 0")
+        return pt
+
+    def _append_records(
+        self,
+        builder: Any,
+        topics: Sequence[str],
+        datas: Sequence[bytes],
+        head: NDArray[Any],
+        lens: NDArray[np.int64],
+        lt: NDArray[np.int64],
+        offsets: NDArray[np.int64],
+    ) -> None:
+        """Message records into the mcap writer's open chunk, then close it if it is full."""
+        mcap = self._mcap
+        assert mcap is not None
+        n = len(datas)
+        if n == 0:
+            return
+        hb = head.tobytes()
+        if bool((lens == lens[0]).all()):  # one message size: one numpy copy
+            size = _MSG_HEAD_SIZE + int(lens[0])
+            out = np.empty((n, size), dtype=np.uint8)
+            out[:, :_MSG_HEAD_SIZE] = np.frombuffer(hb, np.uint8).reshape(n, _MSG_HEAD_SIZE)
+            out[:, _MSG_HEAD_SIZE:] = np.frombuffer(b"".join(datas), np.uint8).reshape(n, -1)
+            blob = out.tobytes()
+        else:
+            parts: list[bytes] = [b""] * (2 * n)
+            step = _MSG_HEAD_SIZE
+            parts[0::2] = map(hb.__getitem__, map(slice, range(0, n * step, step),
+                                                  range(step, (n + 1) * step, step)))
+            parts[1::2] = datas
+            blob = b"".join(parts)
+        assert builder.count == int(offsets[0])
+        builder.record_writer.write(blob)
+        lo, hi = int(lt.min()), int(lt.max())
+        builder.message_start_time = lo if builder.num_messages == 0 else min(
+            builder.message_start_time, lo)
+        builder.message_end_time = max(builder.message_end_time, hi)
+        builder.num_messages += n
+        cids = head["cid"]
+        indices = builder.message_indices
+        ids, first, counts = np.unique(cids, return_index=True, return_counts=True)
+        order = np.argsort(first)  # first appearance in the chunk, as add_message()
+        channels = ids[order].tolist()
+        for cid in channels:
+            sel = np.flatnonzero(cids == cid) if len(channels) > 1 else slice(None)
+            entries = list(zip(lt[sel].tolist(), offsets[sel].tolist(), strict=True))
+            idx = indices.get(cid)
+            if idx is None or not isinstance(idx, _PackedMessageIndex):
+                idx = _PackedMessageIndex(channel_id=cid,
+                                          records=[] if idx is None else idx.records)
+                indices[cid] = idx
+            idx.records.extend(entries)
+        stats = getattr(mcap, "_Writer__statistics")  # noqa: B009 - name-mangled
+        stats.message_start_time = lo if stats.message_count == 0 else min(
+            stats.message_start_time, lo)
+        stats.message_end_time = max(stats.message_end_time, hi)
+        for cid, k in zip(ids.tolist(), counts.tolist(), strict=True):
+            stats.channel_message_counts[cid] += k
+        stats.message_count += n
+        # closes the chunk once it is past chunk_size, as add_message() does
+        getattr(mcap, "_Writer__maybe_finalize_chunk")()  # noqa: B009 - name-mangled
 
     def maybe_flush(self, now: float | None = None) -> bool:
         """Flush if the flush period has passed since the last flush; True when it flushed."""

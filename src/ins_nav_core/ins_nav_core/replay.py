@@ -15,7 +15,8 @@ little-endian CDR), the temperatures are handed to the core, which applies each 
 samples go through :meth:`NavCore.add_imu_block` (the live node's core and compiled loop), and
 samples beyond the newest temperature stamp wait for the next batch; the outputs are
 encoded for the whole batch from byte templates identical to the node's messages
-(``tests/nav/test_cdr.py``).
+(``tests/nav/test_cdr.py``) and appended to the bag with one :meth:`BagWriter.write_many` (the
+same records, in the same order, as a ``write`` per message).
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ OUT_TOPICS = {
 
 
 BATCH = 8192  # messages decoded, navigated and encoded together
+_OUT_ORDER = ["/ins/odom", "/imu/data", "/ins/attitude"]  # per sample, as the node publishes
 
 
 class _Replayer:
@@ -209,13 +211,13 @@ class _Replayer:
             for i, b in zip(sel.tolist(), self.enc.imu(t[sel], out[sel], cov[sel], f),
                             strict=True):
                 imu_out[i] = b
-        write = self.bag.write
-        for i in range(len(t)):
-            ti = lt[i]
-            write("/ins/odom", odom[i], ti)
-            write("/imu/data", imu_out[i], ti)
-            write("/ins/attitude", att[i], ti)
-        return len(t)
+        # one batch in the order the node publishes: odom, imu/data, attitude per sample
+        m = len(t)
+        datas: list[bytes] = [b""] * (3 * m)
+        datas[0::3], datas[1::3], datas[2::3] = odom, imu_out, att
+        times = np.repeat(np.asarray(lt, dtype=np.int64), 3)
+        self.bag.write_many(_OUT_ORDER * m, datas, times)
+        return m
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
