@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import struct
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from bagdata import T0_NS, fix, imu, odom, temperature
 from mcap.reader import make_reader
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import Imu
 
 from ins_bag.errors import BagWriteError
 from ins_bag.reader import BagReader
@@ -94,6 +96,38 @@ def _ours(path: Path) -> list[tuple[str, int, int, bytes]]:
         return [(m.topic, m.log_time_ns, m.publish_time_ns, m.data) for m in r.messages()]
 
 
+def _periodic(n: int) -> list[Record]:
+    """Like ``ins replay``'s output: three topics in turn, each with one message size."""
+    rng = np.random.default_rng(4)
+    out: list[Record] = []
+    for i in range(n):
+        lt = T0_NS + i * 3_333_333
+        out.append(("/ins/odom", lt, None, serialize_message(odom(i))))
+        out.append(("/imu/data_raw", lt, None, serialize_message(imu(i, rng))))
+        out.append(("/imu/temperature", lt, None, serialize_message(temperature(i))))
+    return out
+
+
+@pytest.mark.parametrize("batch", [1, 3, 100, 301, 2000])
+def test_periodic_sizes_and_write_between_batches(tmp_path: Path, batch: int) -> None:
+    recs = _periodic(700)[:-1]  # not a whole number of periods
+    assert len({len(r[3]) for r in recs}) == 3
+    a, b = tmp_path / "a" / "run.mcap", tmp_path / "b" / "run.mcap"
+    a.parent.mkdir()
+    b.parent.mkdir()
+    _write_one_by_one(a, recs)
+    with _open(b) as w:
+        for k, i in enumerate(range(0, len(recs), batch)):
+            part = recs[i:i + batch]
+            if k % 3 == 2:  # write() in between: same chunk, same message index
+                for topic, lt, pt, data in part:
+                    w.write(topic, data, lt, pt)
+            else:
+                _write_many(w, part)
+    assert a.read_bytes() == b.read_bytes()
+    assert _ours(b) == _ours(a)
+
+
 @pytest.fixture(scope="module")
 def pair(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, list[Record]]:
     recs = _records(3000, seed=11)
@@ -118,9 +152,7 @@ def test_same_file_as_write(pair: tuple[Path, Path, list[Record]]) -> None:
     assert [(t, lt, d) for t, lt, _, d in got] == [(t, lt, d) for t, lt, _, d in recs]
     # publish time: header stamp (either endianness), else the given time, else log time
     for (topic, lt, pt, data), (_, _, pub, _) in zip(recs, got, strict=True):
-        if topic == "/clock":
-            assert pub == (lt if pt is None else pt)
-        elif len(data) < 12:
+        if topic == "/clock" or len(data) < 12:
             assert pub == (lt if pt is None else pt)
         else:
             fmt = "<iI" if data[1] & 1 else ">iI"
@@ -144,17 +176,15 @@ def test_other_readers(pair: tuple[Path, Path, list[Record]]) -> None:
     with AnyReader([b]) as ar:
         assert ar.message_count == len(recs)
         rb = [(c.topic, t, bytes(raw)) for c, t, raw in ar.messages()]
-        imus = [ar.deserialize(raw, c.msgtype) for c, _, raw in ar.messages(
+        imus: list[Any] = [ar.deserialize(raw, c.msgtype) for c, _, raw in ar.messages(
             connections=[c for c in ar.connections if c.topic == "/imu/data_raw"])]
     assert sorted(rb) == sorted(want)
-    assert [m.header.frame_id for m in imus][:50] == [
-        m.header.frame_id for m in _imu_msgs(recs)][:50]
+    ref = _imu_msgs(recs)
+    assert [m.header.frame_id for m in imus] == [m.header.frame_id for m in ref]
+    assert [m.angular_velocity.z for m in imus] == [m.angular_velocity.z for m in ref]
 
 
-def _imu_msgs(recs: list[Record]) -> list[object]:
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import Imu
-
+def _imu_msgs(recs: list[Record]) -> list[Imu]:
     return [deserialize_message(d, Imu) for t, _, _, d in recs if t == "/imu/data_raw"]
 
 

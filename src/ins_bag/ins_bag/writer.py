@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import itertools
 import os
 import struct
 import time
@@ -83,18 +82,78 @@ assert _MSG_HEAD_SIZE == 31
 
 
 class _PackedMessageIndex(MessageIndex):
-    """A chunk's message index for one channel, written with one ``struct.pack``.
+    """A chunk's message index for one channel, its entries kept as numpy blocks.
 
-    Same record as :class:`mcap.records.MessageIndex` (the library writes each entry with two
-    ``struct.pack`` calls, which dominates the cost of large batches).
+    Writes the same record as :class:`mcap.records.MessageIndex` (which packs each entry with
+    two ``struct.pack`` calls, the cost that dominates large batches). Entries the library
+    appends to ``records`` (``write`` between batches) are moved into the blocks in order.
     """
 
+    def __init__(self, channel_id: int, records: list[tuple[int, int]]) -> None:
+        super().__init__(channel_id=channel_id, records=records)
+        self.blocks: list[NDArray[np.uint64]] = []
+
+    def extend(self, log_times: NDArray[np.int64], offsets: NDArray[np.int64]) -> None:
+        self._take_records()
+        block = np.empty((len(log_times), 2), dtype="<u8")
+        block[:, 0] = log_times
+        block[:, 1] = offsets
+        self.blocks.append(block)
+
+    def _take_records(self) -> None:
+        if self.records:
+            self.blocks.append(np.array(self.records, dtype="<u8").reshape(-1, 2))
+            self.records.clear()  # the same list object: add_message() looks it up each time
+
     def write(self, stream: Any) -> None:
-        n = len(self.records)
+        self._take_records()
+        n = sum(len(b) for b in self.blocks)
         stream.start_record(Opcode.MESSAGE_INDEX)
         stream.write(struct.pack("<HI", self.channel_id, n * 16))
-        stream.write(struct.pack(f"<{2 * n}Q", *itertools.chain.from_iterable(self.records)))
+        for b in self.blocks:
+            stream.write(b.tobytes())
         stream.finish_record()
+
+
+def _period(lens: NDArray[np.int64], longest: int = 8) -> int:
+    """The shortest period (<= ``longest``) of the message sizes, 0 if there is none."""
+    n = len(lens)
+    for p in range(1, min(longest, n) + 1):
+        q = (n // p) * p
+        if bool((lens[:q].reshape(-1, p) == lens[:p]).all()):
+            return p
+    return 0
+
+
+def _records_periodic(head: NDArray[Any], datas: Sequence[bytes], lens: NDArray[np.int64]) -> bytes:
+    """Message records whose sizes repeat with period ``len(lens)``: a few numpy copies."""
+    p = len(lens)
+    rows = len(datas) // p
+    hs = _MSG_HEAD_SIZE
+    width = int(lens.sum()) + p * hs  # bytes of one period of records
+    out = np.empty((rows, width), dtype=np.uint8)
+    hv = np.frombuffer(head.tobytes(), np.uint8).reshape(rows, p * hs)
+    dv = np.frombuffer(b"".join(datas), np.uint8).reshape(rows, -1)
+    at = d = 0
+    for j in range(p):
+        k = int(lens[j])
+        out[:, at:at + hs] = hv[:, j * hs:(j + 1) * hs]
+        out[:, at + hs:at + hs + k] = dv[:, d:d + k]
+        at += hs + k
+        d += k
+    return out.tobytes()
+
+
+def _records_joined(head: NDArray[Any], datas: Sequence[bytes]) -> bytes:
+    """Message records of any sizes: header slices and data joined."""
+    n = len(datas)
+    hb = head.tobytes()
+    hs = _MSG_HEAD_SIZE
+    parts: list[bytes] = [b""] * (2 * n)
+    parts[0::2] = map(hb.__getitem__, map(slice, range(0, n * hs, hs),
+                                          range(hs, (n + 1) * hs, hs)))
+    parts[1::2] = datas
+    return b"".join(parts)
 
 
 @dataclass
@@ -459,20 +518,11 @@ class BagWriter:
         n = len(datas)
         if n == 0:
             return
-        hb = head.tobytes()
-        if bool((lens == lens[0]).all()):  # one message size: one numpy copy
-            size = _MSG_HEAD_SIZE + int(lens[0])
-            out = np.empty((n, size), dtype=np.uint8)
-            out[:, :_MSG_HEAD_SIZE] = np.frombuffer(hb, np.uint8).reshape(n, _MSG_HEAD_SIZE)
-            out[:, _MSG_HEAD_SIZE:] = np.frombuffer(b"".join(datas), np.uint8).reshape(n, -1)
-            blob = out.tobytes()
-        else:
-            parts: list[bytes] = [b""] * (2 * n)
-            step = _MSG_HEAD_SIZE
-            parts[0::2] = map(hb.__getitem__, map(slice, range(0, n * step, step),
-                                                  range(step, (n + 1) * step, step)))
-            parts[1::2] = datas
-            blob = b"".join(parts)
+        p = _period(lens)
+        m = (n // p) * p if p else 0  # messages in whole periods: numpy copies
+        blob = _records_periodic(head[:m], datas[:m], lens[:p]) if m else b""
+        if m < n:
+            blob += _records_joined(head[m:], datas[m:])
         assert builder.count == int(offsets[0])
         builder.record_writer.write(blob)
         lo, hi = int(lt.min()), int(lt.max())
@@ -487,13 +537,11 @@ class BagWriter:
         channels = ids[order].tolist()
         for cid in channels:
             sel = np.flatnonzero(cids == cid) if len(channels) > 1 else slice(None)
-            entries = list(zip(lt[sel].tolist(), offsets[sel].tolist(), strict=True))
             idx = indices.get(cid)
             if idx is None or not isinstance(idx, _PackedMessageIndex):
-                idx = _PackedMessageIndex(channel_id=cid,
-                                          records=[] if idx is None else idx.records)
+                idx = _PackedMessageIndex(cid, [] if idx is None else idx.records)
                 indices[cid] = idx
-            idx.records.extend(entries)
+            idx.extend(lt[sel], offsets[sel])
         stats = getattr(mcap, "_Writer__statistics")  # noqa: B009 - name-mangled
         stats.message_start_time = lo if stats.message_count == 0 else min(
             stats.message_start_time, lo)
