@@ -22,6 +22,7 @@ same records, in the same order, as a ``write`` per message).
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import time
 from pathlib import Path
@@ -180,12 +181,16 @@ class _Replayer:
         t_done, lt_done, fr_done = t_all[:hold_from], lt_all[:hold_from], fr_all[:hold_from]
         valid = valid[:hold_from]
         # imu/data carries the last non-empty input frame id at each sample.
-        frame_at: list[str] = []
         frame = self.imu_frame
-        for f in fr_done:
-            if f:
-                frame = f
-            frame_at.append(frame)
+        if "" not in fr_done:
+            frame_at = fr_done
+            frame = fr_done[-1] if fr_done else frame
+        else:
+            frame_at = []
+            for f in fr_done:
+                if f:
+                    frame = f
+                frame_at.append(frame)
         self.imu_frame = frame
         n = int(valid.sum())
         if n == 0:
@@ -193,29 +198,33 @@ class _Replayer:
         out = np.concatenate(outs)
         cov = np.concatenate(covs)
         t = t_done[valid]
-        lt = lt_done[valid].tolist()
-        frames = [f for f, v in zip(frame_at, valid.tolist(), strict=True) if v]
+        lt = lt_done[valid]
+        frames = list(itertools.compress(frame_at, valid.tolist()))
         ks = self.k + np.arange(1, n + 1)
         self.k += n
         keep = ks % self.every == 0
         if not keep.all():
             out, cov, t = out[keep], cov[keep], t[keep]
-            lt = [x for x, kk in zip(lt, keep.tolist(), strict=True) if kk]
-            frames = [f for f, kk in zip(frames, keep.tolist(), strict=True) if kk]
+            lt = lt[keep]
+            frames = list(itertools.compress(frames, keep.tolist()))
         odom = self.enc.odometry(t, out, cov)
         att = self.enc.attitude(t, out)
-        imu_out: list[bytes] = [b""] * len(t)
-        fr = np.array(frames, dtype=object)
-        for f in set(frames):
-            sel = np.flatnonzero(fr == f)
-            for i, b in zip(sel.tolist(), self.enc.imu(t[sel], out[sel], cov[sel], f),
-                            strict=True):
-                imu_out[i] = b
+        names_out = set(frames)
+        if len(names_out) == 1:
+            imu_out = self.enc.imu(t, out, cov, frames[0])
+        else:
+            imu_out = [b""] * len(t)
+            fr = np.array(frames, dtype=object)
+            for f in names_out:
+                sel = np.flatnonzero(fr == f)
+                for i, b in zip(sel.tolist(), self.enc.imu(t[sel], out[sel], cov[sel], f),
+                                strict=True):
+                    imu_out[i] = b
         # one batch in the order the node publishes: odom, imu/data, attitude per sample
         m = len(t)
         datas: list[bytes] = [b""] * (3 * m)
         datas[0::3], datas[1::3], datas[2::3] = odom, imu_out, att
-        times = np.repeat(np.asarray(lt, dtype=np.int64), 3)
+        times = np.repeat(lt, 3)
         self.bag.write_many(_OUT_ORDER * m, datas, times)
         return m
 
@@ -293,15 +302,14 @@ def run(args: argparse.Namespace) -> int:
 
                 bar = tqdm(total=total, unit="msg", file=sys.stderr, mininterval=0.5)
             rp = _Replayer(core, bag, imu_topic, every)
-            batch: list[BagMessage] = []
-            for m in reader.messages(topics):
-                batch.append(m)
-                if len(batch) >= BATCH:
-                    n_in += len(batch)
-                    n_out += rp.process(batch)
-                    if bar is not None:
-                        bar.update(len(batch))
-                    batch = []
+            stream = reader.messages(topics)
+            batch: list[BagMessage] = list(itertools.islice(stream, BATCH))
+            while len(batch) >= BATCH:
+                n_in += len(batch)
+                n_out += rp.process(batch)
+                if bar is not None:
+                    bar.update(len(batch))
+                batch = list(itertools.islice(stream, BATCH))
             n_in += len(batch)
             n_out += rp.process(batch, final=True)
             if batch and bar is not None:
