@@ -116,6 +116,7 @@ def _write_input_bag(path: Path, d: navdata.ImuData) -> int:
 @case("nav_replay_throughput")
 def replay_throughput() -> list[Figure]:
     """``ins replay`` end to end from an MCAP file (300 s at 300 Hz) vs reading+decoding only,
+    and vs itself writing with ``BagWriter.write`` per message (the way before ``write_many``),
     with the parts: read + decode, BagWriter alone (``write`` per message vs ``write_many`` in
     replay's batches), and the start-up (numba load)."""
     from rclpy.serialization import deserialize_message
@@ -150,6 +151,16 @@ def replay_throughput() -> list[Figure]:
                               str(Path(tmp) / "out.mcap"), "--progress", "never"],
                              capture_output=True, text=True, check=True)
         startup_s, run_s = (float(x) for x in res.stdout.strip().splitlines()[-1].split())
+        # The same run with write_many replaced by one BagWriter.write per message (before).
+        per_message = ("from ins_bag.writer import BagWriter\n"
+                       "def _one_by_one(self, topics, datas, times, *a, **k):\n"
+                       "    for t, d, lt in zip(topics, datas, times):\n"
+                       "        self.write(t, d, int(lt))\n"
+                       "BagWriter.write_many = _one_by_one\n")
+        res = subprocess.run([sys.executable, "-c", per_message + code, str(src), "-o",
+                              str(Path(tmp) / "out_write.mcap"), "--progress", "never"],
+                             capture_output=True, text=True, check=True)
+        write_run_s = float(res.stdout.strip().splitlines()[-1].split()[1])
         out = Path(tmp) / "out.mcap"
         with BagReader(out) as r:
             msgs = [(m.topic, m.data, m.log_time_ns) for m in r.messages()]
@@ -176,6 +187,9 @@ def replay_throughput() -> list[Figure]:
         Figure("ins replay, 3 outputs per sample (steady state, 300 s bag)", n / run_s,
                "samples/s", baseline=base, baseline_name="read + rclpy deserialise only",
                goal=">= 100000"),
+        Figure("ins replay (write_many) vs the same with a write per message", n / run_s,
+               "samples/s", baseline=n / write_run_s,
+               baseline_name="ins replay, BagWriter.write per output message"),
         Figure("ins replay incl. start-up (imports, numba cache load)", n / (startup_s + run_s),
                "samples/s"),
         Figure("start-up: imports + numba cache load", startup_s, "s"),
