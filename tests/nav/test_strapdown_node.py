@@ -61,7 +61,9 @@ def test_services_in_every_state() -> None:
     from std_srvs.srv import SetBool, Trigger
 
     t, a, w = _static(20.0, seed=1)
-    with node_rig(auto_initialize=False, init_duration_s=2.0, data_timeout_s=0.5) as rig:
+    # data_timeout_s leaves room for the publisher thread, which shares this process (and its
+    # GIL) with the node under test.
+    with node_rig(auto_initialize=False, init_duration_s=2.0, data_timeout_s=1.5) as rig:
         # No data at all: the initialisation answers "data stopped".
         r = rig.call(Trigger, "ins/initialize", Trigger.Request())
         assert not r.success and "data stopped" in r.message
@@ -86,9 +88,13 @@ def test_services_in_every_state() -> None:
             assert r.success and rig.nav.core.righting.enabled
             r = rig.call(Trigger, "ins/reset", Trigger.Request())
             assert r.success
-            n = len(rig.odom)
-            time.sleep(0.5)
-            assert len(rig.odom) <= n + 5  # nothing more after the reset (in-flight only)
+            last = rig.odom[-1].header.stamp
+            last_ns = last.sec * 10**9 + last.nanosec
+            time.sleep(0.5)  # the publisher goes on: ~150 more samples in this time
+            after = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rig.odom]
+            # Nothing more after the reset: only solutions already in flight (≤ 0.1 s of data,
+            # the node publishes in batches) arrive, none for the samples that followed.
+            assert max(after) <= last_ns + 100_000_000, (max(after) - last_ns) * 1e-9
         finally:
             pub.join()
         # A moving board: refused, and the answer says which sensor moved.
