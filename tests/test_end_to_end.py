@@ -18,23 +18,25 @@ RATE_HZ = 300.0
 
 def test_daq_and_strapdown_processes(procs: ProcessManager, ros: RosHarness) -> None:
     from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Imu, Temperature
 
     from ins_common.ros.qos import reliable
 
     node = ros.node("e2e_observer")
     imu_wall: list[float] = []
-    imu_msgs: list[Imu] = []
+    imu_raw: list[bytes] = []
     temps: list[Temperature] = []
     odoms: list[Odometry] = []
 
-    def on_imu(msg: Imu) -> None:
+    def on_imu(data: bytes) -> None:
+        # Raw bytes: this process only counts and keeps them while it measures the rate, so
+        # its own deserialisation load does not bias the measurement.
         imu_wall.append(time.monotonic())
-        imu_msgs.append(msg)
+        imu_raw.append(data)
 
-    node.create_subscription(Imu, "imu/data_raw", on_imu, reliable(1000))
+    node.create_subscription(Imu, "imu/data_raw", on_imu, reliable(1000), raw=True)
     node.create_subscription(Temperature, "imu/temperature", temps.append, reliable(1000))
-    node.create_subscription(Odometry, "ins/odom", odoms.append, reliable(1000))
 
     daq = procs.start("ins_daq_driver", "daq_node", [
         "--ros-args", "-p", "backend:=sim", "-p", f"rate_hz:={RATE_HZ}",
@@ -42,14 +44,16 @@ def test_daq_and_strapdown_processes(procs: ProcessManager, ros: RosHarness) -> 
     nav = procs.start("ins_nav_core", "strapdown_node", [
         "--ros-args", "-p", "init_duration_s:=3.0"])
 
-    assert ros.spin_until(lambda: len(imu_msgs) > 300, 30.0), daq.output()[-2000:]
+    assert ros.spin_until(lambda: len(imu_raw) > 300, 30.0), daq.output()[-2000:]
     # Measure the rate over a 10 s wall-clock window once the stream runs.
     t_start = time.monotonic()
-    n_start = len(imu_msgs)
+    n_start = len(imu_raw)
     ros.spin_until(lambda: time.monotonic() - t_start > 10.0, 15.0)
     window = [t for t in imu_wall[n_start:] if t - t_start <= 10.0]
     measured = len(window) / 10.0
     assert abs(measured - RATE_HZ) <= 0.01 * RATE_HZ, f"IMU rate {measured:.1f} Hz"
+    imu_msgs = [deserialize_message(d, Imu) for d in imu_raw]
+    node.create_subscription(Odometry, "ins/odom", odoms.append, reliable(1000))
 
     # Stamps on the sample clock: spacing exactly 1/rate (no publish-time jitter).
     stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in imu_msgs]

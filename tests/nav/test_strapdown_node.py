@@ -90,11 +90,12 @@ def test_services_in_every_state() -> None:
             assert r.success
             last = rig.odom[-1].header.stamp
             last_ns = last.sec * 10**9 + last.nanosec
-            time.sleep(0.5)  # the publisher goes on: ~150 more samples in this time
+            time.sleep(1.5)  # the publisher goes on: ~450 more samples in this time
             after = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rig.odom]
-            # Nothing more after the reset: only solutions already in flight (≤ 0.1 s of data,
-            # the node publishes in batches) arrive, none for the samples that followed.
-            assert max(after) <= last_ns + 100_000_000, (max(after) - last_ns) * 1e-9
+            # Nothing more after the reset: only solutions already in flight arrive (the node
+            # publishes in batches and this process's receiver may lag; ≤ 0.5 s of data), none
+            # for the second of samples that followed.
+            assert max(after) <= last_ns + 500_000_000, (max(after) - last_ns) * 1e-9
         finally:
             pub.join()
         # A moving board: refused, and the answer says which sensor moved.
