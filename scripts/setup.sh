@@ -6,6 +6,14 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
 log() { printf '[setup] %s\n' "$*" >&2; }
+
+# One set-up at a time: two test runs started together must not build the venv or the
+# workspace over each other (flock is in util-linux, on every Debian machine).
+if [ -z "${INS_SETUP_LOCKED:-}" ] && command -v flock >/dev/null 2>&1; then
+    mkdir -p ros2_ws
+    export INS_SETUP_LOCKED=1
+    exec flock ros2_ws/.setup.lock bash "$0" "$@"
+fi
 python_bin="${PYTHON:-python3}"
 
 if [ ! -x .venv/bin/python ]; then
