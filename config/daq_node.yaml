@@ -8,7 +8,8 @@
     backend: sim                  # data source: "sim" (simulated sensor board) or "nidaqmx" (NI card)
     rate_hz: 300.0                # sample rate per channel, Hz, 1.0 … 2000.0 (paper: 150, 300, 500)
     frame_id: imu_link            # frame of imu/data_raw and imu/temperature (non-empty string)
-    sim_scenario: static_level    # sim truth: static_level, static_tilted, gyrating, turntable, drive
+    sim_scenario: static_level    # sim truth: static_level, static_tilted, gyrating, turntable, drive,
+                                  # tumble (12 poses held 10 s), rate_table (whole turns, 3 axes)
     sim_seed: 0                   # seed of the simulated board (errors and noise), integer 0 … 2^31-1
 
     # --- board and conversion ---

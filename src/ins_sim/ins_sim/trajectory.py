@@ -34,7 +34,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "RATE_TABLE_PLAN",
     "SCENARIOS",
+    "TUMBLE_POSES_DEG",
     "Trajectory",
     "TruthState",
     "euler_to_quat_nb",
@@ -224,6 +226,96 @@ def _turntable(rest_s: float, rate_deg_s: float, ramp_s: float, axis: str) -> Mo
     return motion
 
 
+#: Six-position tumble plus six oblique poses (paper Euler angles α, β, γ in degrees): the six
+#: faces (z up, z down, left side up, left side down, nose up, nose down) give every
+#: accelerometer ±1 g; the oblique poses make the full model (scale factors and cross-axis
+#: terms) observable from |f| = g alone (issue 16: at least nine distinct orientations).
+TUMBLE_POSES_DEG: tuple[tuple[float, float, float], ...] = (
+    (0.0, 0.0, 0.0), (180.0, 0.0, 20.0), (90.0, 0.0, 40.0), (-90.0, 0.0, 60.0),
+    (0.0, 90.0, 80.0), (0.0, -90.0, 100.0),
+    (45.0, 35.0, 0.0), (-45.0, 35.0, 30.0), (135.0, 35.0, 60.0), (-135.0, 35.0, 90.0),
+    (45.0, -35.0, 120.0), (-135.0, -35.0, 150.0),
+)
+
+#: Rate-table plan: (axis, rate °/s, whole turns) per spin, in order.
+RATE_TABLE_PLAN: tuple[tuple[str, float, int], ...] = tuple(
+    (axis, rate, 1) for axis in ("bank", "pitch", "heading") for rate in (30.0, -30.0, 60.0, -60.0)
+)
+
+
+def _tumble(
+    rest_s: float, hold_s: float, move_s: float, poses_deg: tuple[tuple[float, float, float], ...]
+) -> tuple[MotionFn, float]:
+    """Board held still in each pose, smooth (C¹) moves of ``move_s`` between them.
+
+    Pose 0 is held for ``rest_s``, every later pose for ``hold_s``; each Euler angle goes from
+    one pose to the next along a smoothstep, so rates and specific force stay continuous.
+    """
+    poses = np.radians(np.asarray(poses_deg, dtype=np.float64))
+    starts = rest_s + np.arange(len(poses) - 1) * (move_s + hold_s)  # start of move k → k + 1
+    end = float(rest_s + (len(poses) - 1) * (move_s + hold_s))
+
+    def motion(t: Array) -> _Motion:
+        e = np.tile(poses[0], (len(t), 1))
+        de = _zeros(t)
+        for k, t0 in enumerate(starts):
+            env, denv = _smoothstep(t, float(t0), move_s)
+            step = poses[k + 1] - poses[k]
+            e += env[:, None] * step
+            de += denv[:, None] * step
+        z = _zeros(t)
+        return _Motion(e, de, z, z.copy(), z.copy())
+
+    return motion, end
+
+
+def _rate_table(
+    rest_s: float, plan: tuple[tuple[str, float, int], ...], ramp_s: float, pause_s: float
+) -> tuple[MotionFn, float]:
+    """Spins about one body axis at a time: rest, ramp up, constant rate, ramp down, pause.
+
+    Each spin turns by exactly its whole number of turns (the constant-rate part lasts
+    ``turns·360°/|rate| − ramp_s``), so the board is back in its start pose after each; only one
+    Euler angle moves at a time, which makes the body rate exactly ±rate on that axis (bank → x,
+    heading → z, pitch → −y for the level start pose).
+    """
+    idx = {"bank": 0, "pitch": 1, "heading": 2}
+    spins: list[tuple[float, int, float, float]] = []  # (t0, axis, rate rad/s, plateau s)
+    t0 = rest_s
+    for axis, rate_deg_s, turns in plan:
+        if axis not in idx or rate_deg_s == 0.0 or turns < 1:
+            raise ValueError(f"rate table: bad spin ({axis!r}, {rate_deg_s}, {turns})")
+        plateau = turns * 360.0 / abs(rate_deg_s) - ramp_s
+        if plateau < 0.0:
+            raise ValueError(f"rate table: {rate_deg_s} °/s is too fast for {turns} turn(s)")
+        spins.append((t0, idx[axis], math.radians(rate_deg_s), plateau))
+        t0 += 2.0 * ramp_s + plateau + pause_s
+    end = t0
+
+    def motion(t: Array) -> _Motion:
+        e = _zeros(t)
+        de = _zeros(t)
+        for s0, j, r, plateau in spins:
+            tau = np.clip(t - s0, 0.0, 2.0 * ramp_s + plateau)
+            t1, t2 = ramp_s, ramp_s + plateau
+            up = tau < t1
+            flat = (tau >= t1) & (tau < t2)
+            down = tau >= t2
+            td = tau - t2
+            rate = np.where(up, r * tau / ramp_s,
+                            np.where(flat, r, r * (1.0 - td / ramp_s)))
+            angle = np.where(
+                up, 0.5 * r * tau * tau / ramp_s,
+                np.where(flat, 0.5 * r * ramp_s + r * (tau - t1),
+                         0.5 * r * ramp_s + r * plateau + r * (td - 0.5 * td * td / ramp_s)))
+            e[:, j] += angle
+            de[:, j] += np.where(down & (td >= ramp_s), 0.0, rate)
+        z = _zeros(t)
+        return _Motion(e, de, z, z.copy(), z.copy())
+
+    return motion, end
+
+
 @dataclass(frozen=True)
 class _Segment:
     """A drive segment: constant longitudinal acceleration or constant yaw rate, not both."""
@@ -319,7 +411,8 @@ def _drive(rest_s: float, initial_yaw_rad: float) -> tuple[MotionFn, float]:
     return motion, end
 
 
-SCENARIOS = ("static_level", "static_tilted", "gyrating", "turntable", "drive")
+SCENARIOS = ("static_level", "static_tilted", "gyrating", "turntable", "drive", "tumble",
+             "rate_table")
 
 
 def make_trajectory(
@@ -336,12 +429,22 @@ def make_trajectory(
     gyrate_period_s: float = 8.0,
     turntable_rate_deg_s: float = 30.0,
     turntable_axis: str = "heading",
+    tumble_hold_s: float = 10.0,
+    tumble_move_s: float = 4.0,
+    tumble_poses_deg: tuple[tuple[float, float, float], ...] = TUMBLE_POSES_DEG,
+    rate_table_plan: tuple[tuple[str, float, int], ...] = RATE_TABLE_PLAN,
+    rate_table_ramp_s: float = 2.0,
+    rate_table_pause_s: float = 5.0,
 ) -> Trajectory:
     """Build the named scenario (one of :data:`SCENARIOS`).
 
     ``rest_s`` is the at-rest period at the start of the moving scenarios (for the
     initialisation window). ``duration_s`` is informational for the static, gyrating and
-    turntable scenarios (they are defined for all t ≥ 0); the drive has its own length.
+    turntable scenarios (they are defined for all t ≥ 0); the drive, the tumble (``rest_s`` in
+    the first pose, then ``tumble_hold_s`` in each further pose of ``tumble_poses_deg``, moves
+    of ``tumble_move_s``) and the rate table (``rate_table_plan``: whole turns about one axis at
+    a time, ramps of ``rate_table_ramp_s``, pauses of ``rate_table_pause_s``) have their own;
+    both hold still after their end.
     """
     if name == "static_level":
         motion: MotionFn = _static((0.0, 0.0, 0.0))
@@ -359,6 +462,12 @@ def make_trajectory(
         motion = _turntable(rest_s, turntable_rate_deg_s, ramp_s=2.0, axis=turntable_axis)
     elif name == "drive":
         motion, duration_s = _drive(rest_s, initial_yaw_rad)
+    elif name == "tumble":
+        motion, duration_s = _tumble(rest_s, tumble_hold_s, tumble_move_s, tumble_poses_deg)
+        duration_s += tumble_hold_s
+    elif name == "rate_table":
+        motion, duration_s = _rate_table(rest_s, rate_table_plan, rate_table_ramp_s,
+                                         rate_table_pause_s)
     else:
         raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
     return Trajectory(
