@@ -46,6 +46,7 @@ Self-description (MCAP metadata records, written as soon as known, repeated in s
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
 import sys
 import time
@@ -56,7 +57,8 @@ from typing import Any
 
 import yaml
 from rcl_interfaces.srv import GetParameters, ListParameters
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -74,6 +76,10 @@ __all__ = ["RecordOptions", "RecorderNode", "add_arguments", "load_metadata_file
 _DEFAULT_EXCLUDED = ("/rosout", "/parameter_events")
 BOARD_CALIBRATION_TOPIC = "/imu/board_calibration"
 _PARAM_ATTEMPTS = 3
+#: Messages taken from one subscription per wake-up before the others get their turn.
+_DRAIN_MAX = 5000
+#: Pending messages that are written at once (else every 0.1 s tick).
+_BATCH = 2000
 
 
 @dataclass
@@ -92,6 +98,7 @@ class RecordOptions:
     latched: list[str] = field(default_factory=list)
     node_parameters: bool = True
     param_timeout_s: float = 5.0
+    diagnostics_period_s: float = 1.0
 
     def selects(self, topic: str) -> bool:
         """Whether ``topic`` (absolute name) is to be recorded."""
@@ -195,8 +202,33 @@ def _sub_qos(depth: int, reliable: bool, latched: bool) -> QoSProfile:
     )
 
 
+@dataclass
+class _TopicStats:
+    """What arrived on one topic, and what did not."""
+
+    received: int = 0
+    lost: int = 0  # DDS message-lost events (total_count_change summed)
+    gaps: int = 0  # messages missing between publication sequence numbers (one publisher)
+    last_seq: int | None = None
+    single_publisher: bool = False
+
+
 class RecorderNode(Node):
-    """Discovers and records topics into a :class:`BagWriter` (owned by the caller)."""
+    """Discovers and records topics into a :class:`BagWriter` (owned by the caller).
+
+    Receiving: each subscription's callback takes the message the executor handed it and then
+    every further message already queued for that subscription (a take loop, up to
+    ``_DRAIN_MAX``), so one wake-up of the executor moves a whole burst instead of one
+    message. Messages are queued in memory and written with :meth:`BagWriter.write_many` in
+    batches of ``_BATCH`` (or every 0.1 s).
+
+    Accounting: per topic the messages received, the DDS message-lost events
+    (``SubscriptionEventCallbacks(message_lost=...)``; Fast DDS reports samples it knows it
+    dropped) and the gaps in the publishers' sequence numbers (counted while a topic has a
+    single publisher — sequence numbers are per publisher, and a KEEP_LAST reader overwritten
+    before it took its samples shows up here, not as an event). They go to ``/diagnostics``
+    every second, into the final line and into the bag's ``ins_recorder`` metadata record.
+    """
 
     def __init__(self, opts: RecordOptions, writer: BagWriter, **kwargs: Any) -> None:
         super().__init__("ins_recorder", **kwargs)
@@ -207,6 +239,11 @@ class RecorderNode(Node):
         self._subs: dict[str, Any] = {}
         self._sub_kind: dict[str, tuple[str, bool, bool]] = {}  # msgtype, reliable, latched
         self._received: dict[str, int] = {}
+        self.stats: dict[str, _TopicStats] = {}
+        self._pending_topics: list[str] = []
+        self._pending_data: list[bytes] = []
+        self._pending_times: list[int] = []
+        self._diag: Any = None
         self._skipped: set[str] = set()
         self._params: dict[str, _ParamQuery] = {}
         self._calibrations: dict[str, str] = {}
@@ -221,6 +258,11 @@ class RecorderNode(Node):
         self._discover()
         self.create_timer(opts.discovery_period_s, self._discover)
         self.create_timer(0.1, self._tick)
+        if opts.diagnostics_period_s > 0:
+            from ins_common.ros.diagnostics import DiagnosticsPublisher
+
+            self._diag = DiagnosticsPublisher(self, hardware_id=f"bag:{writer.path.name}")
+            self.create_timer(opts.diagnostics_period_s, self._publish_diagnostics)
 
     @property
     def recorded_topics(self) -> list[str]:
@@ -232,6 +274,10 @@ class RecorderNode(Node):
         return sorted(n for n, q in self._params.items() if q.done)
 
     def _discover(self) -> None:
+        for topic, st in self.stats.items():
+            single = self.count_publishers(topic) == 1
+            if single != st.single_publisher:
+                st.single_publisher, st.last_seq = single, None
         for topic, types in self.get_topic_names_and_types():
             if topic in self._skipped or not self.opts.selects(topic):
                 continue
@@ -267,7 +313,15 @@ class RecorderNode(Node):
         if old is not None:
             self.destroy_subscription(old)
         callback: Any = self._callback_for(topic)  # (bytes, MessageInfo): rclpy passes both
-        self._subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+        st = self.stats.setdefault(topic, _TopicStats())
+        st.last_seq = None
+
+        def on_lost(info: Any, st: _TopicStats = st) -> None:
+            st.lost += int(info.total_count_change)
+
+        events = SubscriptionEventCallbacks(message_lost=on_lost)
+        self._subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True,
+                                                     event_callbacks=events)
         self._sub_kind[topic] = (normalize_type(msgtype), reliable, latched)
         self._received.setdefault(topic, 0)
         what = ("reliable" if reliable else "best effort") + (", transient local" if latched
@@ -301,28 +355,114 @@ class RecorderNode(Node):
         self.writer.add_channel(topic, self._sub_kind[topic][0], offered)
 
     def _callback_for(self, topic: str) -> Callable[[bytes, Any], None]:
-        write = self.writer.write
         has_channel = self.writer.has_channel
         calibration = (topic == BOARD_CALIBRATION_TOPIC
                        or topic.endswith(BOARD_CALIBRATION_TOPIC))
-        received = self._received
 
         def callback(data: bytes, info: Any) -> None:
             if self.done:
                 return
-            t = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
             try:
                 if not has_channel(topic):
                     self._ensure_channel(topic)
-                write(topic, data, t or time.time_ns())
-                received[topic] += 1
+                last = self._take(topic, data, info)
                 if calibration:
-                    self._store_calibration(topic, data)
+                    self._store_calibration(topic, last)
+                if len(self._pending_data) >= _BATCH:
+                    self.write_pending()
             except BagWriteError as exc:
                 self.error = exc
                 self.done = True
 
         return callback
+
+    def _take(self, topic: str, data: bytes | None, info: Any) -> bytes:
+        """Queue ``data`` and every message already waiting on ``topic``; returns the last."""
+        sub = self._subs.get(topic)
+        st = self.stats[topic]
+        topics, datas, times = self._pending_topics, self._pending_data, self._pending_times
+        last = b""
+        n = 0
+        track = st.single_publisher
+        while True:
+            if data is None:
+                if sub is None or n >= _DRAIN_MAX:
+                    break
+                try:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, True)
+                except Exception:  # destroyed (re-created subscription, shutdown)
+                    break
+                if got is None:
+                    break
+                data, info = got
+            t = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
+            if track:
+                seq = info.get("publication_sequence_number")
+                if seq is not None:
+                    if st.last_seq is not None and seq > st.last_seq + 1:
+                        st.gaps += seq - st.last_seq - 1
+                    st.last_seq = seq
+            topics.append(topic)
+            datas.append(data)
+            times.append(t or time.time_ns())
+            last = data
+            data = None
+            n += 1
+        st.received += n
+        self._received[topic] = st.received
+        return last
+
+    def drain(self) -> None:
+        """Take every message still queued on any subscription and write everything pending."""
+        for topic in list(self._subs):
+            before = len(self._pending_data)
+            self._take(topic, None, None)
+            if len(self._pending_data) > before and not self.writer.has_channel(topic):
+                self._ensure_channel(topic)
+        self.write_pending()
+
+    def write_pending(self) -> None:
+        """Write the queued messages as one batch."""
+        if not self._pending_data:
+            return
+        topics, datas, times = self._pending_topics, self._pending_data, self._pending_times
+        self._pending_topics, self._pending_data, self._pending_times = [], [], []
+        self.writer.write_many(topics, datas, times)
+
+    @property
+    def lost_total(self) -> int:
+        return sum(s.lost + s.gaps for s in self.stats.values())
+
+    def loss_summary(self) -> dict[str, str]:
+        """Per topic received / DDS lost / sequence gaps (the bag's ``ins_recorder`` record)."""
+        out: dict[str, str] = {
+            "messages_received": str(sum(s.received for s in self.stats.values())),
+            "messages_lost": str(self.lost_total),
+        }
+        for topic, st in sorted(self.stats.items()):
+            out[f"received:{topic}"] = str(st.received)
+            out[f"lost_dds:{topic}"] = str(st.lost)
+            out[f"sequence_gaps:{topic}"] = str(st.gaps)
+        return out
+
+    def _publish_diagnostics(self) -> None:
+        from ins_common.ros.diagnostics import OK, WARN
+
+        lost = self.lost_total
+        values: dict[str, object] = {
+            "file": str(self.writer.path),
+            "messages_written": self.writer.message_count,
+            "messages_lost": lost,
+            "topics": len(self._subs),
+        }
+        for topic, st in sorted(self.stats.items()):
+            values[f"{topic} received"] = st.received
+            if st.lost or st.gaps:
+                values[f"{topic} lost"] = st.lost + st.gaps
+        level, msg = (WARN, f"{lost} message(s) lost") if lost else (OK, "recording")
+        with contextlib.suppress(Exception):
+            self._diag.publish(level, msg, values)
 
     def _store_calibration(self, topic: str, data: bytes) -> None:
         from rclpy.serialization import deserialize_message
@@ -413,6 +553,7 @@ class RecorderNode(Node):
 
     def _tick(self) -> None:
         try:
+            self.write_pending()
             self.writer.maybe_flush()
         except BagWriteError as exc:
             self.error = exc
@@ -463,6 +604,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="do not store the parameters of the graph's nodes as metadata")
     parser.add_argument("--param-timeout", type=float, default=5.0, metavar="S",
                         help="wait this long for a node's parameter services (default 5)")
+    parser.add_argument("--diagnostics-period", type=float, default=1.0, metavar="S",
+                        help="publish the recorder's counts (received, lost) on /diagnostics "
+                             "this often; 0 = never (default 1)")
     parser.add_argument("--overwrite", action="store_true", help="replace BAG.mcap if it exists")
 
 
@@ -483,15 +627,27 @@ def _options(args: argparse.Namespace) -> RecordOptions:
         raise ConfigError(f"--discovery-period must be > 0, got {args.discovery_period}")
     if args.param_timeout <= 0:
         raise ConfigError(f"--param-timeout must be > 0, got {args.param_timeout}")
+    for name, value in (("--max-duration", args.max_duration),
+                        ("--split-size", args.split_size),
+                        ("--split-duration", args.split_duration),
+                        ("--diagnostics-period", args.diagnostics_period)):
+        if not value >= 0:  # also NaN
+            raise ConfigError(f"{name} must be >= 0, got {value}")
+    if not args.flush_period > 0:
+        raise ConfigError(f"--flush-period must be > 0, got {args.flush_period}")
+    if args.chunk_size < 1:
+        raise ConfigError(f"--chunk-size must be >= 1, got {args.chunk_size}")
     types: dict[str, str] = {}
     for spec in args.types:
         topic, sep, msgtype = spec.partition("=")
         if not sep or not topic or not msgtype:
             raise ConfigError(f"--type expects TOPIC=MSGTYPE, got {spec!r}")
         try:
-            types[absolute(topic.strip())] = normalize_type(msgtype.strip())
+            full = normalize_type(msgtype.strip())
+            message_definition(full)  # an unknown type fails here, before the file exists
         except BagError as exc:
             raise ConfigError(f"--type {spec}: {exc}") from None
+        types[absolute(topic.strip())] = full
     latched = [absolute(t) for t in args.latched]
     unknown = sorted(set(latched) - set(types))
     if unknown:
@@ -505,53 +661,81 @@ def _options(args: argparse.Namespace) -> RecordOptions:
         include_hidden=args.include_hidden, queue_depth=args.queue_depth,
         discovery_period_s=args.discovery_period, max_duration_s=args.max_duration,
         types=types, latched=latched, node_parameters=not args.no_node_parameters,
-        param_timeout_s=args.param_timeout,
+        param_timeout_s=args.param_timeout, diagnostics_period_s=args.diagnostics_period,
     )
 
 
 def run(args: argparse.Namespace) -> int:
-    import rclpy
-    from rclpy.context import Context
+    from ins_common.ros.runner import (
+        StopSignals,
+        ros_context,
+        shutdown_executor,
+        spin_until_stopped,
+    )
 
     opts = _options(args)
     metadata = [load_metadata_file(s) for s in args.metadata]  # fail before creating the file
-    if args.flush_period <= 0:
-        raise ConfigError(f"--flush-period must be > 0, got {args.flush_period}")
-    writer = BagWriter(
-        opts.output, args.compression, chunk_size=args.chunk_size,
-        flush_period_s=args.flush_period, fsync=not args.no_fsync,
-        split_size_bytes=int(args.split_size * 1e6), split_duration_s=args.split_duration,
-        overwrite=args.overwrite,
-    )
-    context = Context()
-    node: RecorderNode | None = None
-    try:
-        for name, data in metadata:
-            writer.add_metadata(name, data)
-        rclpy.init(args=["ins_record"], context=context)
-        node = RecorderNode(opts, writer, context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        print(f"ins record: recording to {writer.path}", file=sys.stderr, flush=True)
+    # SIGINT (even when it arrived ignored), SIGTERM and SIGHUP stop the recording and close the
+    # file; the handlers are in place before the file exists.
+    with StopSignals("ins record", force_exit_s=10.0) as stop:
+        writer = BagWriter(
+            opts.output, args.compression, chunk_size=args.chunk_size,
+            flush_period_s=args.flush_period, fsync=not args.no_fsync,
+            split_size_bytes=int(args.split_size * 1e6), split_duration_s=args.split_duration,
+            overwrite=args.overwrite,
+        )
+        node: RecorderNode | None = None
+        error: InsError | None = None
         try:
-            while not node.done and context.ok():
-                executor.spin_once(timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+            for name, data in metadata:
+                writer.add_metadata(name, data)
+            with ros_context(["ins_record"]) as context:
+                node = RecorderNode(opts, writer, context=context)
+                executor = SingleThreadedExecutor(context=context)
+                executor.add_node(node)
+                print(f"ins record: recording to {writer.path}", file=sys.stderr, flush=True)
+                rec = node
+                try:
+                    spin_until_stopped(executor, stop, lambda: rec.done)
+                finally:
+                    shutdown_executor(executor)
+                    error = _finish(rec)
+                    rec.destroy_node()
+        except BaseException:
+            if node is None:  # failed before recording anything: leave no file behind
+                _discard(writer)
+            raise
         finally:
-            executor.shutdown(timeout_sec=1.0)
-    finally:
-        error = node.error if node is not None else None
-        if node is not None:
-            node.destroy_node()
-        context.try_shutdown()
-        try:
-            writer.close()
-        except BagWriteError as exc:
-            error = error or exc
+            try:
+                writer.close()
+            except BagWriteError as exc:
+                error = error or exc
     if error is not None:
         raise error
     counts = writer.topic_counts()
+    lost = node.lost_total if node is not None else 0
+    what = "0 lost" if not lost else "LOST " + ", ".join(
+        f"{t} {st.lost + st.gaps}" for t, st in sorted(node.stats.items())
+        if st.lost or st.gaps)
     print(f"ins record: wrote {', '.join(str(p) for p in writer.paths)}: "
-          f"{writer.message_count} messages on {len(counts)} topics", file=sys.stderr)
+          f"{writer.message_count} messages on {len(counts)} topics; {what}", file=sys.stderr)
     return 0
+
+
+def _finish(node: RecorderNode) -> InsError | None:
+    """Write what is still queued and the loss counts; returns the recorder's error."""
+    if node.error is None:
+        try:
+            node.drain()
+            node.writer.add_metadata("ins_recorder", node.loss_summary())
+        except BagWriteError as exc:
+            node.error = exc
+    return node.error
+
+
+def _discard(writer: BagWriter) -> None:
+    with contextlib.suppress(Exception):
+        writer.close()
+    for p in writer.paths:
+        with contextlib.suppress(OSError):
+            p.unlink()
