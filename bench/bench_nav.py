@@ -49,7 +49,7 @@ def core_per_sample() -> list[Figure]:
     for i in range(n):
         q = mahony.updateIMU(q, gyr[i], acc[i])
     base_us = (time.perf_counter() - t0) / n * 1e6
-    from ins_nav_core import kernel
+    from ins_nav_core import step as kernel
 
     kernel.warm_up()
     imu = np.hstack([d.accel, d.rate])
@@ -143,7 +143,7 @@ def replay_throughput() -> list[Figure]:
         fast_read = n / (time.perf_counter() - t0)
         # A fresh process: imports, numba cache load, then the run (what a user waits for).
         code = ("import argparse, sys, time; t0 = time.perf_counter(); "
-                "from ins_nav_core import replay, kernel; kernel.warm_up(); "
+                "from ins_nav_core import replay, step; step.warm_up(); "
                 "t1 = time.perf_counter(); ap = argparse.ArgumentParser(); "
                 "replay.add_arguments(ap); replay.run(ap.parse_args(sys.argv[1:])); "
                 "t2 = time.perf_counter(); print(t1 - t0, t2 - t1)")

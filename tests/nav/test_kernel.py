@@ -1,4 +1,4 @@
-"""The compiled block loop (NavCore.add_imu_block, kernel.py) against the reference per-sample
+"""The compiled block loop (NavCore.add_imu_block, step.py) against the per-sample path
 path (NavCore.add_imu): the same solution to 1e-9 on the zero-test trajectories and on the
 simulated board, in both mechanisations, with every event (gap, backward jump, duplicate,
 non-finite, temperature loss, reset, righting switch) falling inside a block."""

@@ -165,11 +165,11 @@ def test_nonfinite_samples_are_rejected_and_counted_and_lose_nothing() -> None:
     for k in range(400):
         _feed(core, k / 300)
     assert core.phase is NavPhase.NAVIGATING
-    before = (list(core._p), list(core._v), core.mech.quat())
+    before = (list(core.pos_enu_m), list(core.vel_enu_m_s), core.mech.quat())
     assert core.add_imu(round(400 / 300 * 1e9), math.nan, 0.0, G, 0.0, 0.0, 0.0) is None
     assert core.add_imu(round(401 / 300 * 1e9), 0.0, math.inf, G, 0.0, 0.0, 0.0) is None
     assert core.counters.rejected_nonfinite == 2
-    assert (list(core._p), list(core._v), core.mech.quat()) == before
+    assert (list(core.pos_enu_m), list(core.vel_enu_m_s), core.mech.quat()) == before
     assert _feed(core, 402 / 300) is not None  # next good sample carries on (dt covers it)
 
 
@@ -210,7 +210,7 @@ def test_missing_temperature_falls_back_to_no_compensation() -> None:
     # ...which is dropped once the stream is older than the timeout (no compensation).
     assert not core.temperature_ok(int(data.t_ns[-1]))
     assert outs[-1].accel_b_m_s2 == pytest.approx(
-        tuple(data.accel[-1] - np.array(core._accel_bias)), abs=1e-12)
+        tuple(data.accel[-1] - np.array(core.accel_bias_m_s2)), abs=1e-12)
 
 
 def test_no_temperature_at_initialisation_means_no_compensation() -> None:

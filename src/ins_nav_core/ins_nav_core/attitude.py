@@ -25,8 +25,10 @@ Euler-angle rates from body rates (ω_x, ω_y, ω_z in ``imu_link``)::
 which is DESIGN.md §4's matrix with board rates (ω_x,b = −ω_y, ω_y,b = ω_x, ω_z,b = ω_z).
 Quaternions are (w, x, y, z), Hamilton product, ``q_nb`` rotates body vectors into ENU.
 
-The scalar functions work on Python floats (the per-sample path); the ``*_array`` helpers are
-vectorised numpy versions for tests and batch work.
+The scalar functions are written once and serve twice: called from Python they run as plain
+Python on floats; decorated with numba's ``register_jitable`` they are also compiled into the
+navigation loop (:mod:`ins_nav_core.step`), so the compiled and the Python path are the same
+code. The ``*_array`` helpers are vectorised numpy versions for tests and batch work.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 __all__ = [
@@ -60,6 +63,7 @@ Mat3 = tuple[float, float, float, float, float, float, float, float, float]
 Array = NDArray[np.float64]
 
 
+@register_jitable
 def euler_to_matrix(alpha: float, beta: float, gamma: float, psi0: float) -> Mat3:
     """``C_nb`` (body ``imu_link`` → ENU) for paper angles and initial forward yaw ``psi0``."""
     cf, sf = math.cos(alpha), math.sin(alpha)
@@ -73,6 +77,7 @@ def euler_to_matrix(alpha: float, beta: float, gamma: float, psi0: float) -> Mat
     )
 
 
+@register_jitable
 def matrix_to_euler(c: Mat3, psi0: float) -> tuple[float, float, float]:
     """Paper angles (α, β, γ) of ``C_nb``; γ wrapped to (−π, π]."""
     s = max(-1.0, min(1.0, c[6]))  # C[2,0] = −sinθ = sinβ
@@ -82,14 +87,16 @@ def matrix_to_euler(c: Mat3, psi0: float) -> tuple[float, float, float]:
     return alpha, beta, wrap_angle(psi - psi0)
 
 
+@register_jitable
 def wrap_angle(a: float) -> float:
     """Angle wrapped to (−π, π]."""
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
+    a = float(np.fmod(a + math.pi, 2.0 * math.pi))  # C fmod (numba has no math.fmod)
     if a <= 0.0:
         a += 2.0 * math.pi
     return a - math.pi
 
 
+@register_jitable
 def euler_rates(
     alpha: float, beta: float, wx: float, wy: float, wz: float
 ) -> tuple[float, float, float]:
@@ -100,6 +107,7 @@ def euler_rates(
     return wx - math.tan(beta) * u, -(ca * wy - sa * wz), u / cb
 
 
+@register_jitable
 def euler_to_quat(alpha: float, beta: float, gamma: float, psi0: float) -> Quat:
     """``q_nb`` for paper angles (Z-Y-X with φ = α, θ = −β, ψ = ψ0 + γ)."""
     hr, hp, hy = 0.5 * alpha, -0.5 * beta, 0.5 * (psi0 + gamma)
@@ -114,6 +122,7 @@ def euler_to_quat(alpha: float, beta: float, gamma: float, psi0: float) -> Quat:
     )
 
 
+@register_jitable
 def quat_to_matrix(q: Quat) -> Mat3:
     w, x, y, z = q
     xx, yy, zz = x * x, y * y, z * z
@@ -126,10 +135,12 @@ def quat_to_matrix(q: Quat) -> Mat3:
     )
 
 
+@register_jitable
 def quat_to_euler(q: Quat, psi0: float) -> tuple[float, float, float]:
     return matrix_to_euler(quat_to_matrix(q), psi0)
 
 
+@register_jitable
 def matrix_to_quat(c: Mat3) -> Quat:
     """Quaternion of a rotation matrix (Shepperd's method, w ≥ 0)."""
     m00, m01, m02, m10, m11, m12, m20, m21, m22 = c
@@ -151,6 +162,7 @@ def matrix_to_quat(c: Mat3) -> Quat:
     return quat_normalise(q)
 
 
+@register_jitable
 def quat_multiply(a: Quat, b: Quat) -> Quat:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
@@ -162,11 +174,13 @@ def quat_multiply(a: Quat, b: Quat) -> Quat:
     )
 
 
+@register_jitable
 def quat_normalise(q: Quat) -> Quat:
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
 
+@register_jitable
 def quat_integrate(q: Quat, wx: float, wy: float, wz: float, dt: float) -> Quat:
     """``q ⊗ exp(ω·dt/2)``: exact for a body rate ω constant over ``dt``."""
     ang = math.sqrt(wx * wx + wy * wy + wz * wz) * dt

@@ -26,6 +26,8 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from ins_nav_core.state import view_covariance, view_solution
+
 __all__ = [
     "DecodedImu", "DecodedTemperature", "Encoder", "decode_imu", "decode_temperature",
     "padding_mask",
@@ -240,6 +242,11 @@ class _Template:
         return raw, raw.view(self.dtype)
 
 
+def _xyzw(q_wxyz: Float) -> Float:
+    """ROS quaternions are (x, y, z, w); the solution's are (w, x, y, z)."""
+    return q_wxyz[:, [1, 2, 3, 0]]
+
+
 def _split(raw: NDArray[np.uint8], size: int) -> list[bytes]:
     b = raw.tobytes()
     return [b[i:i + size] for i in range(0, len(b), size)]
@@ -267,12 +274,13 @@ class Encoder:
     def odometry(self, t_ns: Int, out: Float, cov: Float) -> list[bytes]:
         raw, rec = self._odom.block(len(t_ns))
         self._stamp(rec, t_ns)
-        rec["position"] = out[:, 0:3]
-        rec["orientation"] = out[:, [10, 11, 12, 9]]
-        rec["pose_covariance"] = cov[:, 0:36]
-        rec["linear"] = out[:, 6:9]
-        rec["angular"] = out[:, 16:19]
-        rec["twist_covariance"] = cov[:, 36:72]
+        sol, cv = view_solution(out), view_covariance(cov)
+        rec["position"] = sol["pos_enu_m"]
+        rec["orientation"] = _xyzw(sol["quat_nb"])
+        rec["pose_covariance"] = cv["pose"]
+        rec["linear"] = sol["vel_b_m_s"]
+        rec["angular"] = sol["rate_b_rad_s"]
+        rec["twist_covariance"] = cv["twist"]
         return _split(raw, self._odom.size)
 
     def imu(self, t_ns: Int, out: Float, cov: Float, frame_id: str) -> list[bytes]:
@@ -281,14 +289,15 @@ class Encoder:
             tpl = self._imu[frame_id] = _Template(_imu_layout(frame_id))
         raw, rec = tpl.block(len(t_ns))
         self._stamp(rec, t_ns)
-        rec["orientation"] = out[:, [10, 11, 12, 9]]
-        rec["orientation_covariance"] = cov[:, 72:81]
-        rec["angular_velocity"] = out[:, 16:19]
-        rv, av = cov[:, 81], cov[:, 82]
+        sol, cv = view_solution(out), view_covariance(cov)
+        rec["orientation"] = _xyzw(sol["quat_nb"])
+        rec["orientation_covariance"] = cv["attitude"]
+        rec["angular_velocity"] = sol["rate_b_rad_s"]
+        rv, av = cv["rate_var"], cv["accel_var"]
         rc = np.zeros((len(t_ns), 9))
         rc[:, 0] = rc[:, 4] = rc[:, 8] = rv
         rec["angular_velocity_covariance"] = rc
-        rec["linear_acceleration"] = out[:, 19:22]
+        rec["linear_acceleration"] = sol["accel_b_m_s2"]
         ac = np.zeros((len(t_ns), 9))
         ac[:, 0] = ac[:, 4] = ac[:, 8] = av
         rec["linear_acceleration_covariance"] = ac
@@ -297,5 +306,5 @@ class Encoder:
     def attitude(self, t_ns: Int, out: Float) -> list[bytes]:
         raw, rec = self._att.block(len(t_ns))
         self._stamp(rec, t_ns)
-        rec["vector"] = out[:, 13:16]
+        rec["vector"] = view_solution(out)["euler_rad"]
         return _split(raw, self._att.size)

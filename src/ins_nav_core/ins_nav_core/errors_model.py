@@ -14,21 +14,28 @@ This is the propagation a GPS-aided error-state Kalman filter and zero-velocity 
 :meth:`ErrorModel.update` is the generic measurement update (Joseph form) they will call. The
 righting loop is not a Kalman filter, but while it is active it bounds the tilt: the model books
 that by limiting the tilt variance to the loop's steady state (:meth:`ErrorModel.bound_tilt`).
-Propagation is first order, over the time accumulated since the last call (the core calls it
-every ``covariance_interval_s``, not every sample).
+Propagation is second order in Φ (Φ = I + F·dt + ½F²dt²), over the time accumulated since the
+last call (the core calls it every ``covariance_interval_s``, not every sample).
+
+The functions (:func:`propagate`, :func:`bound_tilt`, :func:`publish_covariance`,
+:func:`kalman_update`) are written once with explicit loops and compiled into the navigation
+loop (``register_jitable``); :class:`ErrorModel` holds ``P`` and calls them from Python.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import NDArray
 
-from ins_nav_core.attitude import Mat3
-
-__all__ = ["ErrorModel", "ErrorModelConfig"]
+__all__ = [
+    "ErrorModel", "ErrorModelConfig", "bound_tilt", "kalman_update", "propagate",
+    "publish_covariance",
+]
 
 Array = NDArray[np.float64]
 
@@ -47,7 +54,145 @@ class ErrorModelConfig:
     init_vel_stddev_m_s: float = 0.01
 
 
+@register_jitable
+def _matmul(a: Any, b: Any, out: Any) -> None:
+    n, m, k_n = a.shape[0], b.shape[1], a.shape[1]
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for k in range(k_n):
+                acc += a[i, k] * b[k, j]
+            out[i, j] = acc
+
+
+@register_jitable
+def propagate(P: Any, c: Any, fnx: float, fny: float, fnz: float, dt: float,
+              cfg: Any) -> None:
+    """``P ← Φ·P·Φᵀ + Q·dt`` in place (``c`` = C_nb row-major, ``f_n`` the specific force in
+    ENU, ``cfg`` a NAV_CONFIG record for the noise figures)."""
+    if dt <= 0.0:
+        return
+    F = np.zeros((15, 15))
+    for i in range(3):
+        F[i, 3 + i] = 1.0
+        for j in range(3):
+            F[3 + i, 9 + j] = -c[3 * i + j]
+            F[6 + i, 12 + j] = -c[3 * i + j]
+    F[3, 7], F[3, 8] = fnz, -fny  # −[f_n×]
+    F[4, 6], F[4, 8] = -fnz, fnx
+    F[5, 6], F[5, 7] = fny, -fnx
+    FF = np.empty((15, 15))
+    _matmul(F, F, FF)
+    Phi = np.empty((15, 15))
+    for i in range(15):
+        for j in range(15):
+            Phi[i, j] = (1.0 if i == j else 0.0) + F[i, j] * dt + 0.5 * FF[i, j] * dt * dt
+    T = np.empty((15, 15))
+    _matmul(Phi, P, T)
+    Q = np.empty((15, 15))
+    PhiT = Phi.T.copy()
+    _matmul(T, PhiT, Q)
+    an2, gn2 = cfg["accel_noise_density"] ** 2, cfg["gyro_noise_density"] ** 2
+    aw2, gw2 = cfg["accel_bias_walk"] ** 2, cfg["gyro_bias_walk"] ** 2
+    for i in range(3):
+        Q[3 + i, 3 + i] += an2 * dt
+        Q[6 + i, 6 + i] += gn2 * dt
+        Q[9 + i, 9 + i] += aw2 * dt
+        Q[12 + i, 12 + i] += gw2 * dt
+    for i in range(15):
+        for j in range(15):
+            P[i, j] = 0.5 * (Q[i, j] + Q[j, i])
+
+
+@register_jitable
+def bound_tilt(P: Any, variance_rad2: float) -> None:
+    """Righting bounds the tilt: scale the tilt rows/columns so their variance ≤ the bound
+    (D·P·D with D diagonal keeps P symmetric positive semi-definite)."""
+    for i in (6, 7):
+        v = P[i, i]
+        if v > variance_rad2:
+            s = math.sqrt(variance_rad2 / v)
+            for j in range(15):
+                P[i, j] *= s
+            for j in range(15):
+                P[j, i] *= s
+
+
+@register_jitable
+def publish_covariance(out: Any, P: Any, c: Any, rate_var: float, accel_var: float) -> None:
+    """The published covariances (``ins_nav_core.state.COVARIANCE`` layout, 83 floats) from P:
+    pose 6×6 (position, attitude) in odom; twist 6×6 in base_link: Cᵀ·P_vv·C and
+    rate_var·I + Cᵀ·P_bgbg·C; attitude 3×3; rate and acceleration variance."""
+    idx = (0, 1, 2, 6, 7, 8)
+    for i in range(6):
+        for j in range(6):
+            out[6 * i + j] = P[idx[i], idx[j]]
+    o = 36
+    for i in range(36):
+        out[o + i] = 0.0
+    for blk in range(2):
+        base = 3 if blk == 0 else 12
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    t = 0.0
+                    for m in range(3):
+                        t += P[base + k, base + m] * c[3 * m + j]
+                    acc += c[3 * k + i] * t
+                if blk == 1 and i == j:
+                    acc += rate_var
+                out[o + 6 * (3 * blk + i) + 3 * blk + j] = acc
+    for i in range(3):
+        for j in range(3):
+            out[72 + 3 * i + j] = P[6 + i, 6 + j]
+    out[81] = rate_var
+    out[82] = accel_var
+
+
+@register_jitable
+def kalman_update(P: Any, H: Any, r: Any, R: Any) -> Any:
+    """Kalman update of ``P`` in place (Joseph form); returns the error-state correction K·r.
+
+    ``H`` (m, 15), ``r`` (m,) the residual z − h(x̂), ``R`` (m, m) the measurement covariance.
+    """
+    m = H.shape[0]
+    PHt = np.empty((15, m))
+    _matmul(P, H.T.copy(), PHt)
+    S = np.empty((m, m))
+    _matmul(H, PHt, S)
+    for i in range(m):
+        for j in range(m):
+            S[i, j] += R[i, j]
+    K = np.linalg.solve(S, PHt.T.copy()).T.copy()  # (15, m)
+    A = np.empty((15, 15))
+    _matmul(K, H, A)
+    for i in range(15):
+        for j in range(15):
+            A[i, j] = (1.0 if i == j else 0.0) - A[i, j]
+    T = np.empty((15, 15))
+    _matmul(A, P, T)
+    P1 = np.empty((15, 15))
+    _matmul(T, A.T.copy(), P1)
+    KR = np.empty((15, m))
+    _matmul(K, R, KR)
+    KRK = np.empty((15, 15))
+    _matmul(KR, K.T.copy(), KRK)
+    for i in range(15):
+        for j in range(15):
+            P[i, j] = 0.5 * (P1[i, j] + KRK[i, j] + P1[j, i] + KRK[j, i])
+    dx = np.zeros(15)
+    for i in range(15):
+        acc = 0.0
+        for j in range(m):
+            acc += K[i, j] * r[j]
+        dx[i] = acc
+    return dx
+
+
 class ErrorModel:
+    """The 15×15 error covariance ``P`` and its initial value."""
+
     def __init__(self, config: ErrorModelConfig) -> None:
         self.config = config
         self.P: Array = np.zeros((15, 15))
@@ -63,68 +208,10 @@ class ErrorModel:
             np.full(3, c.accel_bias_stddev_m_s2 ** 2),
             np.full(3, c.gyro_bias_stddev_rad_s ** 2),
         ])
-        self.P = np.diag(d)
-
-    def propagate(self, c_nb: Mat3, f_n: tuple[float, float, float], dt: float) -> None:
-        if dt <= 0.0:
-            return
-        cfg = self.config
-        C = np.array(c_nb, dtype=np.float64).reshape(3, 3)
-        fx, fy, fz = f_n
-        F = np.zeros((15, 15))
-        F[0:3, 3:6] = np.eye(3)
-        F[3:6, 6:9] = -np.array([[0.0, -fz, fy], [fz, 0.0, -fx], [-fy, fx, 0.0]])
-        F[3:6, 9:12] = -C
-        F[6:9, 12:15] = -C
-        Phi = np.eye(15) + F * dt + 0.5 * (F @ F) * dt * dt
-        q = np.concatenate([
-            np.zeros(3),
-            np.full(3, cfg.accel_noise_density ** 2),
-            np.full(3, cfg.gyro_noise_density ** 2),
-            np.full(3, cfg.accel_bias_walk ** 2),
-            np.full(3, cfg.gyro_bias_walk ** 2),
-        ]) * dt
-        P = Phi @ self.P @ Phi.T
-        P[np.diag_indices(15)] += q
-        self.P = 0.5 * (P + P.T)
+        self.P[:] = np.diag(d)  # in place: the compiled loop holds this array
 
     def update(self, H: Array, residual: Array, R: Array) -> Array:
         """Kalman update of the covariance; returns the error-state correction K·residual."""
-        P = self.P
-        S = H @ P @ H.T + R
-        K = np.linalg.solve(S, H @ P).T
-        I_KH = np.eye(15) - K @ H
-        self.P = I_KH @ P @ I_KH.T + K @ R @ K.T
-        return np.asarray(K @ residual, dtype=np.float64)
-
-    def bound_tilt(self, variance_rad2: float) -> None:
-        """Righting bounds the tilt: scale the tilt rows/columns so their variance ≤ the bound.
-
-        D·P·D with D diagonal keeps P symmetric positive semi-definite.
-        """
-        for i in (6, 7):
-            v = self.P[i, i]
-            if v > variance_rad2:
-                s = math.sqrt(variance_rad2 / v)
-                self.P[i, :] *= s
-                self.P[:, i] *= s
-
-    def pose_covariance(self) -> list[float]:
-        """6×6 row-major (x, y, z, rot x, rot y, rot z) in ``odom``."""
-        out = np.zeros((6, 6))
-        out[0:3, 0:3] = self.P[0:3, 0:3]
-        out[0:3, 3:6] = self.P[0:3, 6:9]
-        out[3:6, 0:3] = self.P[6:9, 0:3]
-        out[3:6, 3:6] = self.P[6:9, 6:9]
-        return [float(v) for v in out.ravel()]
-
-    def twist_covariance(self, c_nb: Mat3, rate_var: float) -> list[float]:
-        """6×6 of (v_b, ω_b) in ``base_link``: v_b = C_nbᵀ·v_n."""
-        C = np.array(c_nb, dtype=np.float64).reshape(3, 3)
-        out = np.zeros((6, 6))
-        out[0:3, 0:3] = C.T @ self.P[3:6, 3:6] @ C
-        out[3:6, 3:6] = np.eye(3) * rate_var + C.T @ self.P[12:15, 12:15] @ C
-        return [float(v) for v in out.ravel()]
-
-    def attitude_covariance(self) -> list[float]:
-        return [float(v) for v in self.P[6:9, 6:9].ravel()]
+        return np.asarray(kalman_update(self.P, np.ascontiguousarray(H, dtype=np.float64),
+                                        np.ascontiguousarray(residual, dtype=np.float64),
+                                        np.ascontiguousarray(R, dtype=np.float64)))

@@ -39,10 +39,10 @@ from ins_bag.reader import BagMessage, BagReader
 from ins_bag.writer import BagWriter
 from ins_common.config import config_path, load_node_params
 from ins_common.errors import ConfigError, InsError
-from ins_common.ros.params import validate_value
+from ins_common.params import validate_value
 from ins_nav_core import cdr
 from ins_nav_core.core import NavCore
-from ins_nav_core.strapdown_node import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
+from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 
 __all__ = ["add_arguments", "load_params", "run"]
 

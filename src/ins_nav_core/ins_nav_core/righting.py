@@ -18,16 +18,21 @@ c_reg_omega = c_reg_phi²/4).
 The loop assumes the board is not accelerating. It is gated off (the rate drift estimate is
 frozen, no pull) while |‖f‖ − g| > ``accel_gate_m_s2`` or ‖ω‖ > ``rate_gate_rad_s``, and for
 ``holdoff_s`` after either condition ends. While gated, the attitude follows the gyros alone.
+
+:func:`correction` is the loop, written once on a :data:`ins_nav_core.state.NAV_STATE` record
+and a :data:`~ins_nav_core.state.NAV_CONFIG` record and compiled into the navigation loop;
+:class:`Righting` is a Python view of the loop's fields of a state record.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
-from ins_nav_core.attitude import Mat3
+from numba.extending import register_jitable
 
-__all__ = ["Righting", "RightingConfig"]
+__all__ = ["Righting", "RightingConfig", "correction"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,56 +46,83 @@ class RightingConfig:
     max_bias_rad_s: float = 0.1
 
 
+@register_jitable
+def correction(s: Any, cfg: Any, fx: float, fy: float, fz: float, wx: float, wy: float,
+               wz: float, dt: float) -> tuple[float, float, float]:
+    """Rate to add to the body rate (ω_corr − ω) for this sample; updates b̂ (record ``s``)."""
+    b = s["righting_bias_rad_s"]
+    if s["righting_on"] == 0.0:
+        s["righting_active"] = 0.0
+        return -b[0], -b[1], -b[2]
+    g = cfg["gravity_m_s2"]
+    norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+    rg = cfg["righting_rate_gate_rad_s"]
+    quiet = (abs(norm - g) <= cfg["righting_accel_gate_m_s2"]
+             and wx * wx + wy * wy + wz * wz <= rg * rg and norm > 0.0)
+    if not quiet:
+        s["righting_holdoff_s"] = cfg["righting_holdoff_s"]
+    elif s["righting_holdoff_s"] > 0.0:
+        s["righting_holdoff_s"] -= dt
+        quiet = False
+    if not quiet:
+        s["righting_active"] = 0.0
+        s["righting_gated_s"] += dt
+        return -b[0], -b[1], -b[2]
+    s["righting_active"] = 1.0
+    inv = 1.0 / norm
+    mx, my, mz = fx * inv, fy * inv, fz * inv
+    c = s["c_nb"]
+    ux, uy, uz = c[6], c[7], c[8]  # estimated up in body axes (third row of C_nb)
+    ex = my * uz - mz * uy
+    ey = mz * ux - mx * uz
+    ez = mx * uy - my * ux
+    e = s["righting_error_rad"]
+    e[0], e[1], e[2] = ex, ey, ez
+    ki = cfg["c_reg_omega"] * dt
+    lim = cfg["righting_max_bias_rad_s"]
+    b[0] = min(lim, max(-lim, b[0] - ki * ex))
+    b[1] = min(lim, max(-lim, b[1] - ki * ey))
+    b[2] = min(lim, max(-lim, b[2] - ki * ez))
+    kp = cfg["c_reg_phi"]
+    return kp * ex - b[0], kp * ey - b[1], kp * ez - b[2]
+
+
 class Righting:
-    def __init__(self, config: RightingConfig, enabled: bool) -> None:
+    """The loop's fields of a state record (``s`` is record 0 of a state array)."""
+
+    def __init__(self, config: RightingConfig, state: Any) -> None:
         self.config = config
-        self.enabled = enabled
-        self.reset()
+        self._st = state
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self._st[0]["righting_on"] != 0.0)
+
+    @enabled.setter
+    def enabled(self, on: bool) -> None:
+        self._st[0]["righting_on"] = 1.0 if on else 0.0
+
+    @property
+    def active(self) -> bool:
+        return bool(self._st[0]["righting_active"] != 0.0)
+
+    @property
+    def bias_rad_s(self) -> list[float]:
+        return [float(v) for v in self._st[0]["righting_bias_rad_s"]]
+
+    @property
+    def gated_for_s(self) -> float:
+        return float(self._st[0]["righting_gated_s"])
+
+    @property
+    def error_rad(self) -> tuple[float, float, float]:
+        e = self._st[0]["righting_error_rad"].tolist()
+        return e[0], e[1], e[2]
 
     def reset(self) -> None:
-        self.bias_rad_s = [0.0, 0.0, 0.0]
-        self.active = False
-        self.gated_for_s = 0.0
-        self._holdoff_left_s = 0.0
-        self.error_rad = (0.0, 0.0, 0.0)
-
-    def correction(
-        self, c: Mat3, fx: float, fy: float, fz: float, wx: float, wy: float, wz: float,
-        dt: float,
-    ) -> tuple[float, float, float]:
-        """Rate to add to the body rate (ω_corr − ω) for this sample; updates b̂."""
-        b = self.bias_rad_s
-        if not self.enabled:
-            self.active = False
-            return (-b[0], -b[1], -b[2])
-        cfg = self.config
-        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-        quiet = (
-            abs(norm - cfg.gravity_m_s2) <= cfg.accel_gate_m_s2
-            and wx * wx + wy * wy + wz * wz <= cfg.rate_gate_rad_s * cfg.rate_gate_rad_s
-            and norm > 0.0
-        )
-        if not quiet:
-            self._holdoff_left_s = cfg.holdoff_s
-        elif self._holdoff_left_s > 0.0:
-            self._holdoff_left_s -= dt
-            quiet = False
-        if not quiet:
-            self.active = False
-            self.gated_for_s += dt
-            return (-b[0], -b[1], -b[2])
-        self.active = True
-        inv = 1.0 / norm
-        mx, my, mz = fx * inv, fy * inv, fz * inv
-        ex_, ey_, ez_ = c[6], c[7], c[8]  # estimated up in body axes
-        ex = my * ez_ - mz * ey_
-        ey = mz * ex_ - mx * ez_
-        ez = mx * ey_ - my * ex_
-        self.error_rad = (ex, ey, ez)
-        ki = cfg.c_reg_omega * dt
-        lim = cfg.max_bias_rad_s
-        b[0] = min(lim, max(-lim, b[0] - ki * ex))
-        b[1] = min(lim, max(-lim, b[1] - ki * ey))
-        b[2] = min(lim, max(-lim, b[2] - ki * ez))
-        kp = cfg.c_reg_phi
-        return (kp * ex - b[0], kp * ey - b[1], kp * ez - b[2])
+        s = self._st[0]
+        s["righting_bias_rad_s"] = 0.0
+        s["righting_active"] = 0.0
+        s["righting_gated_s"] = 0.0
+        s["righting_holdoff_s"] = 0.0
+        s["righting_error_rad"] = 0.0

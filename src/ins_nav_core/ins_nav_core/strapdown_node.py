@@ -24,7 +24,6 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,101 +38,22 @@ from sensor_msgs.msg import Imu, Temperature
 from std_srvs.srv import SetBool, Trigger
 
 from ins_common.config import config_path
-from ins_common.errors import ConfigError
 from ins_common.ros.diagnostics import OK, WARN, DiagnosticsPublisher
-from ins_common.ros.params import Param, declare_parameters
+from ins_common.ros.params import declare_parameters
 from ins_common.ros.qos import best_effort, reliable
 from ins_common.ros.runner import run_node
 from ins_common.ros.stamps import ns_to_stamp, stamp_to_ns
 from ins_nav_core import cdr
-from ins_nav_core.compensation import CompensationModel, load_compensation
-from ins_nav_core.core import (
-    NavBlock,
-    NavConfig,
-    NavCore,
-    NavOutput,
-    NavPhase,
-    TemperatureHold,
-)
-from ins_nav_core.kernel import warm_up
+from ins_nav_core.core import NavBlock, NavOutput, NavPhase
+from ins_nav_core.hold import TemperatureHold
+from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
+from ins_nav_core.step import warm_up
 
 __all__ = [
     "PARAMS", "StrapdownNode", "build_core", "main", "to_attitude", "to_imu", "to_odometry",
 ]
 
-PACKAGE = "ins_nav_core"
-ODOM_FRAME = "odom"
 _DRAIN_MAX = 500  # samples integrated per executor dispatch at most
-BASE_FRAME = "base_link"
-
-PARAMS: list[Param] = [
-    Param("mechanisation", str, "attitude mechanisation", choices=("euler", "quaternion")),
-    Param("righting", bool, "gravity-vector righting on at start"),
-    Param("auto_initialize", bool, "initialise on the first init_duration_s of data"),
-    Param("init_duration_s", float, "at-rest initialisation window, s", min=0.5, max=600.0),
-    Param("init_mode", str, "initialisation mode", choices=("assume_level", "level_from_gravity")),
-    Param("initial_heading_deg", float, "ENU yaw of the forward axis at initialisation, deg",
-          min=-360.0, max=360.0),
-    Param("gravity", float, "gravity magnitude, m/s^2", min=9.7, max=9.9),
-    Param("c_reg_phi", float, "righting proportional gain, 1/s", min=0.0, max=10.0),
-    Param("c_reg_omega", float, "righting rate-drift integral gain, 1/s^2", min=0.0, max=10.0),
-    Param("righting_accel_gate_m_s2", float, "righting off while ||f|-g| above, m/s^2",
-          min=0.0, max=10.0),
-    Param("righting_rate_gate_rad_s", float, "righting off while |w| above, rad/s",
-          min=0.0, max=10.0),
-    Param("righting_holdoff_s", float, "righting gate hold-off, s", min=0.0, max=60.0),
-    Param("righting_max_bias_rad_s", float, "limit of the rate-drift estimate, rad/s",
-          min=0.0, max=1.0),
-    Param("init_max_accel_stddev_m_s2", float, "init: max accel std dev, m/s^2", min=0.0,
-          max=10.0),
-    Param("init_max_rate_stddev_rad_s", float, "init: max gyro std dev, rad/s", min=0.0, max=1.0),
-    Param("init_max_rate_mean_rad_s", float, "init: max mean rate, rad/s", min=0.0, max=1.0),
-    Param("init_max_gravity_error_m_s2", float, "init: max ||f|-g|, m/s^2", min=0.0, max=10.0),
-    Param("factory_accel_bias_m_s2", list, "factory accelerometer zero offsets x, y, z, m/s^2"),
-    Param("compensation", bool, "apply the temperature compensation"),
-    Param("compensation_file", str, "compensation model file (empty: installed default)"),
-    Param("temperature_timeout_s", float, "temperature stream timeout, s", min=0.1, max=60.0),
-    Param("temperature_sync_wait_s", float,
-          "hold an IMU sample at most this long for the temperature of its stamp, s",
-          min=0.0, max=1.0),
-    Param("gap_threshold_s", float, "IMU gap that resets the navigation, s", min=0.01, max=60.0),
-    Param("singular_pitch_deg", float, "Euler singularity warning pitch, deg", min=45.0,
-          max=89.9),
-    Param("accel_noise_density", float, "accel white noise, m/s^2/sqrt(Hz)", min=0.0, max=1.0),
-    Param("gyro_noise_density", float, "gyro white noise, rad/s/sqrt(Hz)", min=0.0, max=1.0),
-    Param("accel_bias_stddev_m_s2", float, "accel offset uncertainty, m/s^2", min=0.0, max=10.0),
-    Param("gyro_bias_stddev_rad_s", float, "gyro offset uncertainty, rad/s", min=0.0, max=1.0),
-    Param("accel_bias_walk", float, "accel offset random walk, m/s^2/sqrt(s)", min=0.0, max=1.0),
-    Param("gyro_bias_walk", float, "gyro offset random walk, rad/s/sqrt(s)", min=0.0, max=1.0),
-    Param("init_tilt_stddev_deg", float, "initial tilt uncertainty, deg", min=0.0, max=90.0),
-    Param("init_heading_stddev_deg", float, "initial heading uncertainty, deg", min=0.0,
-          max=180.0),
-    Param("covariance_interval_s", float, "covariance propagation interval, s", min=0.001,
-          max=1.0),
-    Param("best_effort", bool, "subscribe best-effort instead of reliable"),
-    Param("queue_depth", int, "subscription/publisher queue depth", min=10, max=100000),
-    Param("publish_every", int, "publish every n-th solution", min=1, max=1000),
-    Param("diagnostics_period_s", float, "diagnostics period, s", min=0.1, max=60.0),
-    Param("data_timeout_s", float, "no data for this long: ins/initialize fails, s", min=0.1,
-          max=60.0),
-]
-
-
-def load_compensation_param(value: str) -> CompensationModel:
-    path = Path(value) if value else config_path(PACKAGE, "compensation_eth2000.yaml")
-    if value and not path.is_absolute() and not path.exists():
-        path = config_path(PACKAGE, value)
-    return load_compensation(path)
-
-
-def build_core(params: dict[str, Any]) -> NavCore:
-    """The navigation core for validated parameter values (shared with ``ins replay``)."""
-    try:
-        cfg = NavConfig.from_params(params)
-    except (KeyError, ValueError) as exc:
-        raise ConfigError(f"invalid strapdown parameters: {exc}") from None
-    model = load_compensation_param(str(params["compensation_file"])) if cfg.compensation else None
-    return NavCore(cfg, model)
 
 
 def to_odometry(out: NavOutput) -> Odometry:
@@ -355,7 +275,7 @@ class StrapdownNode(Node):
             st = self.core.status()
             phase = self.core.phase
             singular = self.core.near_singularity
-            t_last = self.core._t_prev_ns
+            t_last = self.core.t_prev_ns
             temp_ok = t_last is not None and self.core.temperature_ok(t_last)
             comp_wanted = self.core.comp_model is not None
         level, message = OK, str(st["phase"])

@@ -1,0 +1,170 @@
+"""Parameters of the navigation (pure; no rclpy): the declared parameters of ``strapdown_node``
+(:data:`PARAMS`, whose defaults and documentation live in ``config/strapdown_node.yaml``), the
+core's typed configuration (:class:`NavConfig`, built by :meth:`NavConfig.from_params`), the
+frame names, and :func:`build_core`. The node and ``ins replay`` both import this module, so
+offline replay needs no rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from ins_common.config import config_path
+from ins_common.errors import ConfigError
+from ins_common.params import Param
+from ins_nav_core.alignment import AlignmentConfig
+from ins_nav_core.compensation import CompensationModel, load_compensation
+from ins_nav_core.errors_model import ErrorModelConfig
+from ins_nav_core.righting import RightingConfig
+
+if TYPE_CHECKING:
+    from ins_nav_core.core import NavCore
+
+__all__ = ["BASE_FRAME", "ODOM_FRAME", "PACKAGE", "PARAMS", "NavConfig", "build_core",
+           "load_compensation_param"]
+
+PACKAGE = "ins_nav_core"
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+
+PARAMS: list[Param] = [
+    Param("mechanisation", str, "attitude mechanisation", choices=("euler", "quaternion")),
+    Param("righting", bool, "gravity-vector righting on at start"),
+    Param("auto_initialize", bool, "initialise on the first init_duration_s of data"),
+    Param("init_duration_s", float, "at-rest initialisation window, s", min=0.5, max=600.0),
+    Param("init_mode", str, "initialisation mode", choices=("assume_level", "level_from_gravity")),
+    Param("initial_heading_deg", float, "ENU yaw of the forward axis at initialisation, deg",
+          min=-360.0, max=360.0),
+    Param("gravity", float, "gravity magnitude, m/s^2", min=9.7, max=9.9),
+    Param("c_reg_phi", float, "righting proportional gain, 1/s", min=0.0, max=10.0),
+    Param("c_reg_omega", float, "righting rate-drift integral gain, 1/s^2", min=0.0, max=10.0),
+    Param("righting_accel_gate_m_s2", float, "righting off while ||f|-g| above, m/s^2",
+          min=0.0, max=10.0),
+    Param("righting_rate_gate_rad_s", float, "righting off while |w| above, rad/s",
+          min=0.0, max=10.0),
+    Param("righting_holdoff_s", float, "righting gate hold-off, s", min=0.0, max=60.0),
+    Param("righting_max_bias_rad_s", float, "limit of the rate-drift estimate, rad/s",
+          min=0.0, max=1.0),
+    Param("init_max_accel_stddev_m_s2", float, "init: max accel std dev, m/s^2", min=0.0,
+          max=10.0),
+    Param("init_max_rate_stddev_rad_s", float, "init: max gyro std dev, rad/s", min=0.0, max=1.0),
+    Param("init_max_rate_mean_rad_s", float, "init: max mean rate, rad/s", min=0.0, max=1.0),
+    Param("init_max_gravity_error_m_s2", float, "init: max ||f|-g|, m/s^2", min=0.0, max=10.0),
+    Param("factory_accel_bias_m_s2", list, "factory accelerometer zero offsets x, y, z, m/s^2"),
+    Param("compensation", bool, "apply the temperature compensation"),
+    Param("compensation_file", str, "compensation model file (empty: installed default)"),
+    Param("temperature_timeout_s", float, "temperature stream timeout, s", min=0.1, max=60.0),
+    Param("temperature_sync_wait_s", float,
+          "hold an IMU sample at most this long for the temperature of its stamp, s",
+          min=0.0, max=1.0),
+    Param("gap_threshold_s", float, "IMU gap that resets the navigation, s", min=0.01, max=60.0),
+    Param("singular_pitch_deg", float, "Euler singularity warning pitch, deg", min=45.0,
+          max=89.9),
+    Param("accel_noise_density", float, "accel white noise, m/s^2/sqrt(Hz)", min=0.0, max=1.0),
+    Param("gyro_noise_density", float, "gyro white noise, rad/s/sqrt(Hz)", min=0.0, max=1.0),
+    Param("accel_bias_stddev_m_s2", float, "accel offset uncertainty, m/s^2", min=0.0, max=10.0),
+    Param("gyro_bias_stddev_rad_s", float, "gyro offset uncertainty, rad/s", min=0.0, max=1.0),
+    Param("accel_bias_walk", float, "accel offset random walk, m/s^2/sqrt(s)", min=0.0, max=1.0),
+    Param("gyro_bias_walk", float, "gyro offset random walk, rad/s/sqrt(s)", min=0.0, max=1.0),
+    Param("init_tilt_stddev_deg", float, "initial tilt uncertainty, deg", min=0.0, max=90.0),
+    Param("init_heading_stddev_deg", float, "initial heading uncertainty, deg", min=0.0,
+          max=180.0),
+    Param("covariance_interval_s", float, "covariance propagation interval, s", min=0.001,
+          max=1.0),
+    Param("best_effort", bool, "subscribe best-effort instead of reliable"),
+    Param("queue_depth", int, "subscription/publisher queue depth", min=10, max=100000),
+    Param("publish_every", int, "publish every n-th solution", min=1, max=1000),
+    Param("diagnostics_period_s", float, "diagnostics period, s", min=0.1, max=60.0),
+    Param("data_timeout_s", float, "no data for this long: ins/initialize fails, s", min=0.1,
+          max=60.0),
+]
+
+
+@dataclass(frozen=True, slots=True)
+class NavConfig:
+    """Everything the core needs; built from the node parameters by :meth:`from_params`."""
+
+    mechanisation: str = "euler"
+    righting: bool = True
+    auto_initialize: bool = True
+    initial_heading_deg: float = 90.0
+    gravity_m_s2: float = 9.80665
+    alignment: AlignmentConfig = field(default_factory=AlignmentConfig)
+    righting_config: RightingConfig = field(default_factory=RightingConfig)
+    errors: ErrorModelConfig = field(default_factory=ErrorModelConfig)
+    compensation: bool = True
+    gap_threshold_s: float = 0.5
+    temperature_timeout_s: float = 2.0
+    singular_pitch_deg: float = 85.0
+    covariance_interval_s: float = 0.05
+
+    @staticmethod
+    def from_params(p: dict[str, Any]) -> NavConfig:
+        """From a parameter mapping with the names of ``config/strapdown_node.yaml``."""
+        g = float(p["gravity"])
+        fb = p.get("factory_accel_bias_m_s2", [0.0, 0.0, 0.0])
+        if len(fb) != 3:
+            raise ValueError("factory_accel_bias_m_s2 must have 3 elements")
+        return NavConfig(
+            mechanisation=str(p["mechanisation"]),
+            righting=bool(p["righting"]),
+            auto_initialize=bool(p["auto_initialize"]),
+            initial_heading_deg=float(p["initial_heading_deg"]),
+            gravity_m_s2=g,
+            alignment=AlignmentConfig(
+                duration_s=float(p["init_duration_s"]),
+                mode=str(p["init_mode"]),
+                gravity_m_s2=g,
+                max_accel_stddev_m_s2=float(p["init_max_accel_stddev_m_s2"]),
+                max_rate_stddev_rad_s=float(p["init_max_rate_stddev_rad_s"]),
+                max_rate_mean_rad_s=float(p["init_max_rate_mean_rad_s"]),
+                max_gravity_error_m_s2=float(p["init_max_gravity_error_m_s2"]),
+                factory_accel_bias_m_s2=(float(fb[0]), float(fb[1]), float(fb[2])),
+            ),
+            righting_config=RightingConfig(
+                c_reg_phi=float(p["c_reg_phi"]),
+                c_reg_omega=float(p["c_reg_omega"]),
+                accel_gate_m_s2=float(p["righting_accel_gate_m_s2"]),
+                rate_gate_rad_s=float(p["righting_rate_gate_rad_s"]),
+                holdoff_s=float(p["righting_holdoff_s"]),
+                gravity_m_s2=g,
+                max_bias_rad_s=float(p["righting_max_bias_rad_s"]),
+            ),
+            errors=ErrorModelConfig(
+                accel_noise_density=float(p["accel_noise_density"]),
+                gyro_noise_density=float(p["gyro_noise_density"]),
+                accel_bias_stddev_m_s2=float(p["accel_bias_stddev_m_s2"]),
+                gyro_bias_stddev_rad_s=float(p["gyro_bias_stddev_rad_s"]),
+                accel_bias_walk=float(p["accel_bias_walk"]),
+                gyro_bias_walk=float(p["gyro_bias_walk"]),
+                init_tilt_stddev_rad=math.radians(float(p["init_tilt_stddev_deg"])),
+                init_heading_stddev_rad=math.radians(float(p["init_heading_stddev_deg"])),
+            ),
+            compensation=bool(p["compensation"]),
+            gap_threshold_s=float(p["gap_threshold_s"]),
+            temperature_timeout_s=float(p["temperature_timeout_s"]),
+            singular_pitch_deg=float(p["singular_pitch_deg"]),
+            covariance_interval_s=float(p["covariance_interval_s"]),
+        )
+
+
+def load_compensation_param(value: str) -> CompensationModel:
+    path = Path(value) if value else config_path(PACKAGE, "compensation_eth2000.yaml")
+    if value and not path.is_absolute() and not path.exists():
+        path = config_path(PACKAGE, value)
+    return load_compensation(path)
+
+
+def build_core(params: dict[str, Any]) -> NavCore:
+    """The navigation core for validated parameter values (the node and ``ins replay``)."""
+    from ins_nav_core.core import NavCore
+
+    try:
+        cfg = NavConfig.from_params(params)
+    except (KeyError, ValueError) as exc:
+        raise ConfigError(f"invalid strapdown parameters: {exc}") from None
+    model = load_compensation_param(str(params["compensation_file"])) if cfg.compensation else None
+    return NavCore(cfg, model)

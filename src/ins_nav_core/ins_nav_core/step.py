@@ -1,0 +1,240 @@
+"""The navigation step, once: steps 2–7 of :mod:`ins_nav_core.core` for one IMU sample (pure).
+
+:func:`nav_step` composes the single copies of the maths — compensation and zero offsets,
+the righting loop (:func:`ins_nav_core.righting.correction`), the attitude update with the
+mid-interval rate (:mod:`ins_nav_core.mechanisation`), the transformation of the specific force
+to ENU with gravity removed and the trapezoidal integration, and the decimated covariance
+propagation (:mod:`ins_nav_core.errors_model`) — on a :data:`ins_nav_core.state.NAV_STATE`
+record. :func:`navigate_block` runs it over consecutive samples, compiled with numba, and stops
+*before* any sample that needs a decision of the Python pipeline (a non-finite value, a
+duplicate stamp, a backward jump, a gap above ``gap_threshold_s``); it returns the index of the
+first sample it did not process. :class:`ins_nav_core.core.NavCore` calls it for every
+navigating sample, one or many at a time: there is no second implementation. With
+``NUMBA_DISABLE_JIT=1`` the same functions run as plain Python (``tests/nav`` checks both give
+the same numbers).
+
+Equations per sample (dt from the stamps; f, ω measured; k the temperature correction; b the
+zero offsets; r the righting correction)::
+
+    f_b = f − b_a − k_a            ω = ω_m − b_g − k_g + r(f_b, ω, C_nb)
+    attitude ← step(½(ω + ω_prev), dt)
+    a_n = C_nb·f_b − (0, 0, g)
+    v ← v + ½(a_prev + a_n)·dt     p ← p + ½(v_prev + v)·dt
+
+Compilation: ``@njit(cache=True)``; the first call in a fresh install compiles (a few seconds)
+and writes the cache next to this module (or under ``NUMBA_CACHE_DIR``); later processes load
+it. :func:`warm_up` does that at node start.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numba.extending import register_jitable
+
+from ins_nav_core.attitude import matrix_to_euler, matrix_to_quat, quat_normalise
+from ins_nav_core.errors_model import bound_tilt, propagate, publish_covariance
+from ins_nav_core.mechanisation import (
+    attitude_euler,
+    attitude_quat,
+    euler_step,
+    quaternion_step,
+    set_attitude,
+)
+from ins_nav_core.righting import correction
+from ins_nav_core.state import N_COVARIANCE, N_SOLUTION, new_config, new_state
+
+__all__ = ["apply_correction", "nav_step", "navigate_block", "propagate_now", "warm_up"]
+
+
+@register_jitable
+def _covariance(s: Any, cfg: Any, P: Any, fnx: float, fny: float, fnz: float,
+                dt: float) -> None:
+    """Propagate P over the accumulated time and refresh the published covariances."""
+    c = s["c_nb"]
+    propagate(P, c, fnx, fny, fnz, s["cov_dt_s"], cfg)
+    s["cov_dt_s"] = 0.0
+    g = cfg["gravity_m_s2"]
+    if s["righting_on"] != 0.0 and s["righting_active"] != 0.0:
+        sig = cfg["accel_noise_density"] / g
+        floor = (cfg["accel_bias_stddev_m_s2"] / g) ** 2
+        bound_tilt(P, sig * sig * cfg["c_reg_phi"] * 0.5 + floor)
+    bw = 0.5 / dt if dt > 0 else 150.0  # Nyquist bandwidth of the samples
+    rate_var = cfg["gyro_noise_density"] ** 2 * bw + cfg["gyro_bias_stddev_rad_s"] ** 2
+    accel_var = cfg["accel_noise_density"] ** 2 * bw + cfg["accel_bias_stddev_m_s2"] ** 2
+    publish_covariance(s["cov"], P, c, rate_var, accel_var)
+    s["has_cov"] = 1.0
+
+
+@register_jitable
+def nav_step(s: Any, cfg: Any, P: Any, t: int, ax: float, ay: float, az: float,
+             wx: float, wy: float, wz: float, sol: Any, cov: Any) -> None:
+    """Navigate one sample (stamp ``t`` after ``s['t_prev_ns']``); writes the solution row
+    ``sol`` (SOLUTION layout) and ``cov`` (COVARIANCE layout)."""
+    t_prev = s["t_prev_ns"]
+    s["t_prev_ns"] = t
+    dt = (t - t_prev) * 1e-9
+    # 2.+3. compensation (relative to T_ref) and zero offsets
+    k = s["comp"]
+    use_k = (s["comp_on"] != 0.0 and s["has_temp"] != 0
+             and abs(t - s["t_temp_ns"]) * 1e-9 <= cfg["temperature_timeout_s"])
+    ab, gb = s["accel_bias_m_s2"], s["gyro_bias_rad_s"]
+    if use_k:
+        fx, fy, fz = ax - ab[0] - k[0], ay - ab[1] - k[1], az - ab[2] - k[2]
+        wx, wy, wz = wx - gb[0] - k[3], wy - gb[1] - k[4], wz - gb[2] - k[5]
+    else:
+        fx, fy, fz = ax - ab[0] - 0.0, ay - ab[1] - 0.0, az - ab[2] - 0.0
+        wx, wy, wz = wx - gb[0] - 0.0, wy - gb[1] - 0.0, wz - gb[2] - 0.0
+    # 4. righting
+    cx, cy, cz = correction(s, cfg, fx, fy, fz, wx, wy, wz, dt)
+    rb = s["righting_bias_rad_s"]
+    rx, ry, rz = wx - rb[0], wy - rb[1], wz - rb[2]  # bias-corrected, without the pull
+    wx, wy, wz = wx + cx, wy + cy, wz + cz
+    # 5. attitude with the mid-interval rate
+    wp = s["rate_prev_b_rad_s"]
+    mx, my, mz = 0.5 * (wx + wp[0]), 0.5 * (wy + wp[1]), 0.5 * (wz + wp[2])
+    quat_mode = cfg["quaternion"] != 0.0
+    psi0 = cfg["psi0_rad"]
+    if quat_mode:
+        quaternion_step(s, mx, my, mz, dt)
+    else:
+        euler_step(s, cfg["cos_singular_pitch"], psi0, mx, my, mz, dt)
+    wp[0], wp[1], wp[2] = wx, wy, wz
+    # 6. transformation, gravity, trapezoidal integration
+    c = s["c_nb"]
+    g = cfg["gravity_m_s2"]
+    anx = c[0] * fx + c[1] * fy + c[2] * fz
+    any_ = c[3] * fx + c[4] * fy + c[5] * fz
+    anz = c[6] * fx + c[7] * fy + c[8] * fz - g
+    h = 0.5 * dt
+    v, p, a0 = s["vel_enu_m_s"], s["pos_enu_m"], s["accel_prev_enu_m_s2"]
+    v0x, v0y, v0z = v[0], v[1], v[2]
+    vx = v0x + (a0[0] + anx) * h
+    vy = v0y + (a0[1] + any_) * h
+    vz = v0z + (a0[2] + anz) * h
+    v[0], v[1], v[2] = vx, vy, vz
+    p[0] += (v0x + vx) * h
+    p[1] += (v0y + vy) * h
+    p[2] += (v0z + vz) * h
+    a0[0], a0[1], a0[2] = anx, any_, anz
+    # 7. covariance, decimated
+    s["cov_dt_s"] += dt
+    if s["has_cov"] == 0.0 or s["cov_dt_s"] >= cfg["covariance_interval_s"]:
+        _covariance(s, cfg, P, anx, any_, anz + g, dt)
+    # outputs (SOLUTION layout)
+    sol[0], sol[1], sol[2] = p[0], p[1], p[2]
+    sol[3], sol[4], sol[5] = vx, vy, vz
+    sol[6] = c[0] * vx + c[3] * vy + c[6] * vz
+    sol[7] = c[1] * vx + c[4] * vy + c[7] * vz
+    sol[8] = c[2] * vx + c[5] * vy + c[8] * vz
+    q0, q1, q2, q3 = attitude_quat(s, quat_mode, psi0)
+    e0, e1, e2 = attitude_euler(s, quat_mode, psi0)
+    sol[9], sol[10], sol[11], sol[12] = q0, q1, q2, q3
+    sol[13], sol[14], sol[15] = e0, e1, e2
+    sol[16], sol[17], sol[18] = rx, ry, rz
+    sol[19], sol[20], sol[21] = fx, fy, fz
+    cs = s["cov"]
+    for j in range(N_COVARIANCE):
+        cov[j] = cs[j]
+
+
+@njit(cache=True)
+def navigate_block(t_ns: Any, imu: Any, st: Any, cfg_a: Any, P: Any, out: Any, cov: Any,
+                   start: int) -> int:
+    """Navigate samples ``start``, ``start + 1``, … of the block (``imu`` (N, 6) = f, ω);
+    returns the index of the first sample not processed (``len(t_ns)`` when all were; otherwise
+    that sample is an event for the Python pipeline)."""
+    s = st[0]
+    cfg = cfg_a[0]
+    n = t_ns.shape[0]
+    gap = cfg["gap_threshold_s"]
+    i = start
+    while i < n:
+        t = t_ns[i]
+        ax, ay, az = imu[i, 0], imu[i, 1], imu[i, 2]
+        wx, wy, wz = imu[i, 3], imu[i, 4], imu[i, 5]
+        if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
+                and math.isfinite(wx) and math.isfinite(wy) and math.isfinite(wz)):
+            return i
+        t_prev = s["t_prev_ns"]
+        if t <= t_prev or (t - t_prev) * 1e-9 > gap:
+            return i
+        nav_step(s, cfg, P, t, ax, ay, az, wx, wy, wz, out[i], cov[i])
+        i += 1
+    return n
+
+
+@njit(cache=True)
+def propagate_now(st: Any, cfg_a: Any, P: Any) -> None:
+    """Bring P up to the latest sample (before a measurement update): propagate over the time
+    accumulated since the last decimated propagation, with the latest C_nb and f_n."""
+    s = st[0]
+    cfg = cfg_a[0]
+    if s["cov_dt_s"] > 0.0:
+        a = s["accel_prev_enu_m_s2"]
+        propagate(P, s["c_nb"], a[0], a[1], a[2] + cfg["gravity_m_s2"], s["cov_dt_s"], cfg)
+        s["cov_dt_s"] = 0.0
+
+
+@njit(cache=True)
+def apply_correction(st: Any, cfg_a: Any, dx: Any) -> None:
+    """Feed back an error-state correction (true − estimated, :mod:`.errors_model`): position,
+    velocity, attitude ((I + [φ×])·C_nb, re-orthonormalised through the quaternion) and the
+    zero offsets (the filter's bias states are offsets of the sensors)."""
+    s = st[0]
+    cfg = cfg_a[0]
+    p, v = s["pos_enu_m"], s["vel_enu_m_s"]
+    for i in range(3):
+        p[i] += dx[i]
+        v[i] += dx[3 + i]
+    px, py, pz = dx[6], dx[7], dx[8]
+    c = s["c_nb"]
+    m = (c[0] - pz * c[3] + py * c[6], c[1] - pz * c[4] + py * c[7],
+         c[2] - pz * c[5] + py * c[8],
+         c[3] + pz * c[0] - px * c[6], c[4] + pz * c[1] - px * c[7],
+         c[5] + pz * c[2] - px * c[8],
+         c[6] - py * c[0] + px * c[3], c[7] - py * c[1] + px * c[4],
+         c[8] - py * c[2] + px * c[5])
+    q = quat_normalise(matrix_to_quat(m))
+    psi0 = cfg["psi0_rad"]
+    quat = cfg["quaternion"] != 0.0
+    if quat:
+        qs = s["quat_nb"]
+        qs[0], qs[1], qs[2], qs[3] = q[0], q[1], q[2], q[3]
+        w, x, y, z = q
+        xx, yy, zz = x * x, y * y, z * z
+        cm = (1.0 - 2.0 * (yy + zz), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+              2.0 * (x * y + w * z), 1.0 - 2.0 * (xx + zz), 2.0 * (y * z - w * x),
+              2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (xx + yy))
+        for i in range(9):
+            c[i] = cm[i]
+    else:
+        w, x, y, z = q
+        xx, yy, zz = x * x, y * y, z * z
+        cm = (1.0 - 2.0 * (yy + zz), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+              2.0 * (x * y + w * z), 1.0 - 2.0 * (xx + zz), 2.0 * (y * z - w * x),
+              2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (xx + yy))
+        a, b, g = matrix_to_euler(cm, psi0)
+        set_attitude(s, False, cfg["cos_singular_pitch"], psi0, a, b, g)
+    ab, gb = s["accel_bias_m_s2"], s["gyro_bias_rad_s"]
+    for i in range(3):
+        ab[i] += dx[9 + i]
+        gb[i] += dx[12 + i]
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) once, e.g. at node start, not on the first sample."""
+    for mech in (0.0, 1.0):
+        st = new_state()
+        cfg = new_config()
+        cfg[0]["quaternion"] = mech
+        cfg[0]["gap_threshold_s"] = 1.0
+        cfg[0]["covariance_interval_s"] = 0.05
+        P = np.eye(15)
+        navigate_block(np.array([1, 2], dtype=np.int64), np.zeros((2, 6)), st, cfg, P,
+                       np.zeros((2, N_SOLUTION)), np.zeros((2, N_COVARIANCE)), 0)
+        propagate_now(st, cfg, P)
+        apply_correction(st, cfg, np.zeros(15))
