@@ -102,10 +102,20 @@ def test_sirf_position_without_fix_is_no_fix() -> None:
     assert math.isnan(f.lat_deg)
 
 
-def test_missing_geoid_separation_counts_and_uses_msl() -> None:
+def test_missing_geoid_separation_comes_from_the_geoid_model() -> None:
+    # Issue 13 changed this expectation: N = 0 (MSL taken as ellipsoidal) became the model's N.
+    from ins_gps_bridge.geoid import load_geoid
+
     f, dec = decode(["GPGGA,123519.00,4807.038,N,01131.000,E,1,08,0.9,545.4,M,,M,,"])
-    assert f[0].alt_m == pytest.approx(545.4)
-    assert dec.counters.no_geoid_separation == 1
+    n = load_geoid("egm2008").separation_m(LAT, LON)
+    assert f[0].alt_m == pytest.approx(545.4 + n, abs=1e-9)
+    assert 44.0 < n < 48.0  # near Munich: EGM96 gives 45.5 m (egm96 docs), EGM2008 within 1 m
+    assert f[0].geoid_source == "egm2008"
+    assert dec.counters.no_geoid_separation == 1 and dec.counters.geoid_from_model == 1
+    f, dec = decode(["GPGGA,123519.00,4807.038,N,01131.000,E,1,08,0.9,545.4,M,,M,,"],
+                    InterpreterConfig(geoid_model="none"))
+    assert f[0].alt_m == pytest.approx(545.4) and f[0].geoid_source == "none"
+    assert dec.counters.no_geoid_separation == 1 and dec.counters.geoid_from_model == 0
 
 
 def test_gst_gives_diagonal_known_enu_covariance() -> None:
