@@ -1,8 +1,8 @@
 """daq_node: contract messages in-process (frame, covariances, sample-clock stamps, latched
 calibration that recovers the raw ticks), ``sim/truth`` (at rest, moving, on the IMU sample
-clock), ``sim_start_time_s`` (sample 0 at that time, not before; too far in the past refused),
-one-line errors for bad parameters, and — as a process — the NI backend without a driver exits
-non-zero with one clear line and no traceback."""
+clock), ``sim_start_time_s`` (sample 0 at that time, not before; a late start is caught up, see
+tests/reliability), one-line errors for bad parameters, and — as a process — the NI backend
+without a driver exits non-zero with one clear line and no traceback."""
 
 from __future__ import annotations
 
@@ -211,7 +211,6 @@ def test_sim_start_time_in_the_future_starts_sample_0_then(ros: RosHarness) -> N
     ("board_file", "/nonexistent/board.yaml", "board_file"),
     ("frame_id", "", "frame_id"),
     ("sim_truth_rate_hz", -1.0, "sim_truth_rate_hz"),
-    ("sim_start_time_s", time.time() - 30.0, "sim_start_time_s"),
 ])
 def test_bad_parameters_are_one_line_config_errors(ros: RosHarness, name: str, value: Any,
                                                    words: str) -> None:

@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -106,6 +106,10 @@ class PlayerNode(Node):
 
     def start(self) -> None:
         self._thread.start()
+
+    def request_stop(self) -> None:
+        """Ask the pacing thread to stop (returns at once; safe from a signal handler)."""
+        self._stop.set()
 
     def stop(self) -> None:
         self._stop.set()
@@ -223,41 +227,45 @@ def _options(args: argparse.Namespace) -> PlayOptions:
 
 
 def run(args: argparse.Namespace) -> int:
-    import rclpy
-    from rclpy.context import Context
+    from ins_common.ros.runner import (
+        StopSignals,
+        ros_context,
+        shutdown_executor,
+        spin_until_stopped,
+    )
 
     opts = _options(args)
     BagReader(opts.bag).close()  # a bad bag fails here, before ROS starts
-    context = Context()
-    rclpy.init(args=["ins_play"], context=context)
-    node: PlayerNode | None = None
-    try:
-        node = PlayerNode(opts, context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        node.start()
+    # SIGINT (even when it arrived ignored), SIGTERM and SIGHUP stop the playback cleanly.
+    with StopSignals("ins play", force_exit_s=10.0) as stop, \
+            ros_context(["ins_play"]) as context:
+        node: PlayerNode | None = None
         try:
-            while context.ok() and not node.finished.is_set():
-                executor.spin_once(timeout_sec=0.05)
-            # let reliable subscribers fetch the last messages
-            end = time.monotonic() + 0.3
-            while context.ok() and time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.05)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+            node = PlayerNode(opts, context=context)
+            player = node
+            stop.on_stop(player.request_stop)  # the pacing thread stops at once
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            node.start()
+            try:
+                spin_until_stopped(executor, stop, player.finished.is_set)
+                if not stop.requested:
+                    # let reliable subscribers fetch the last messages
+                    end = time.monotonic() + 0.3
+                    spin_until_stopped(executor, stop, lambda: time.monotonic() >= end)
+            finally:
+                shutdown_executor(executor)
+            if node.error is not None:
+                raise node.error
+            late = sorted(node.stats.lateness_ns)
+            pct = "".join(
+                f", publish lateness p{q} "
+                f"{late[min(len(late) - 1, len(late) * q // 100)] / 1e6:.3f} ms"
+                for q in (50, 99)) if late else ""
+            print(f"ins play: published {node.stats.published} messages "
+                  f"({node.stats.passes} pass(es)){pct}", file=sys.stderr)
         finally:
-            executor.shutdown(timeout_sec=1.0)
-        if node.error is not None:
-            raise node.error
-        late = sorted(node.stats.lateness_ns)
-        pct = "".join(
-            f", publish lateness p{q} {late[min(len(late) - 1, len(late) * q // 100)] / 1e6:.3f} ms"
-            for q in (50, 99)) if late else ""
-        print(f"ins play: published {node.stats.published} messages "
-              f"({node.stats.passes} pass(es)){pct}", file=sys.stderr)
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        context.try_shutdown()
+            if node is not None:
+                node.close()
+                node.destroy_node()
     return 0

@@ -23,7 +23,6 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from types import FrameType
 
 from ins_bringup.graph import Graph, NodeSpec
 from ins_common.config import config_path
@@ -147,10 +146,16 @@ def running_graph(opts: BringupOptions, work_dir: Path) -> Iterator[Graph]:
             yield graph
         finally:
             codes = graph.stop_all()
-            bad = {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT)}
+            bad = unclean_exits(codes)
             if bad:
                 print(f"ins: processes that did not stop cleanly (exit codes): {bad}",
                       file=sys.stderr)
+
+
+def unclean_exits(codes: dict[str, int]) -> dict[str, int]:
+    """The processes that did not stop cleanly (exit code other than 0; -SIGINT means a node
+    stopped before its handlers were installed, which is clean too)."""
+    return {k: v for k, v in codes.items() if v not in (0, -signal.SIGINT)}
 
 
 def _pairs(values: Sequence[str], what: str) -> list[tuple[str, str]]:
@@ -215,28 +220,31 @@ def options_from_args(args: argparse.Namespace) -> BringupOptions:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ins_common.ros.runner import StopSignals
+
     opts = options_from_args(args)
-    stop = {"flag": False}
-
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop["flag"] = True
-
-    signal.signal(signal.SIGTERM, on_signal)
+    if args.duration is not None and not args.duration > 0:
+        raise ConfigError(f"--duration must be > 0, got {args.duration}")
     mode = "hardware" if opts.hardware else f"simulation ({opts.scenario})"
     t0 = time.monotonic()
-    try:
-        with running_graph(opts, args.work_dir) as graph:
-            print(f"ins bringup: {mode}; " + ", ".join(p.name for p in graph.procs)
-                  + f"; logs in {graph.log_dir}; Ctrl-C stops", flush=True)
-            while not stop["flag"]:
-                if args.duration is not None and time.monotonic() - t0 >= args.duration:
-                    break
-                dead = graph.wait_any_exit(0.5)
-                if dead is not None:
-                    raise InsError(f"{dead.name} exited with code {dead.popen.returncode}: "
-                                   f"{graph.tail(dead, 3)}")
-    except KeyboardInterrupt:
-        print("\nins bringup: stopping", flush=True)
+    # SIGINT (even when it arrived ignored), SIGTERM and SIGHUP stop the graph in order.
+    with StopSignals("ins bringup") as stop, running_graph(opts, args.work_dir) as graph:
+        print(f"ins bringup: {mode}; " + ", ".join(p.name for p in graph.procs)
+              + f"; logs in {graph.log_dir}; Ctrl-C stops", flush=True)
+        while not stop.requested:
+            if args.duration is not None and time.monotonic() - t0 >= args.duration:
+                break
+            dead = graph.wait_any_exit(0.2)
+            if dead is not None:
+                raise InsError(f"{dead.name} exited with code {dead.popen.returncode}: "
+                               f"{graph.tail(dead, 3)}")
+        if stop.requested:
+            print("\nins bringup: stopping", flush=True)
+    bad = unclean_exits(graph.exit_codes)
+    if bad:
+        raise InsError("not every process stopped cleanly (exit codes "
+                       + ", ".join(f"{k} {v}" for k, v in bad.items())
+                       + (f"); {opts.record} may need ins recover" if opts.record else ")"))
     if opts.record is not None:
         print(f"ins bringup: recorded {opts.record}")
     return 0

@@ -56,11 +56,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = sub.parse_args(args_list[1:])
         try:
             code: int = module.run(args)
+            sys.stdout.flush()
         except InsError as exc:
             print(f"ins {name}: error: {exc}", file=sys.stderr)
             return exc.exit_code
         except KeyboardInterrupt:
             return 130
+        except BrokenPipeError:
+            # the reader went away (``ins info BAG | head``): stop quietly
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
         return code
     parser.parse_args(args_list)  # prints usage / errors for unknown commands
     return 2

@@ -11,6 +11,9 @@ and a PNG of attitude, velocity, position and temperature against truth.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import signal
 import subprocess
 import sys
 import threading
@@ -19,10 +22,11 @@ from pathlib import Path
 from typing import Any
 
 from ins_bringup import bringup, report
-from ins_bringup.graph import executable_path
+from ins_bringup.graph import executable_path, stop_process_group
 from ins_bringup.summary import drift_rows, format_comparison, format_table
 from ins_common.config import config_path, load_node_params
 from ins_common.errors import InsError
+from ins_common.ros.runner import StopSignals
 from ins_sim.trajectory import SCENARIOS
 
 __all__ = ["add_arguments", "run"]
@@ -105,15 +109,26 @@ def run(args: argparse.Namespace) -> int:
     total = bringup.SIM_START_DELAY_S + init_s + args.duration
     print(f"ins demo: scenario {args.scenario}: {init_s:g} s initialisation at rest, then "
           f"{args.duration:g} s of navigation; recording {bag}", flush=True)
+    # SIGINT (even when it arrived ignored), SIGTERM and SIGHUP stop the graph cleanly and keep
+    # the bag; the report is still printed, the offline replays are skipped.
+    stop = StopSignals("ins demo").install()
+    try:
+        return _run(args, opts, bag, init_s, total, stop)
+    finally:
+        stop.restore()
+
+
+def _run(args: argparse.Namespace, opts: bringup.BringupOptions, bag: Path, init_s: float,
+         total: float, stop: StopSignals) -> int:
+    out: Path = args.output
     progress = _Progress(bringup.SIM_START_DELAY_S + init_s)
-    interrupted = False
     tty = sys.stdout.isatty()
     try:
         with bringup.running_graph(opts, out) as graph:
             print("  started: " + ", ".join(p.name for p in graph.procs), flush=True)
             t0 = time.monotonic()
             last_print = -10.0
-            while (elapsed := time.monotonic() - t0) < total + 1.0:
+            while (elapsed := time.monotonic() - t0) < total + 1.0 and not stop.requested:
                 dead = graph.wait_any_exit(0.5)
                 if dead is not None:
                     raise InsError(f"{dead.name} exited with code {dead.popen.returncode}: "
@@ -123,13 +138,18 @@ def run(args: argparse.Namespace) -> int:
                 elif elapsed - last_print >= 10.0:
                     print("  " + progress.line(elapsed, total), flush=True)
                     last_print = elapsed
-    except KeyboardInterrupt:
-        interrupted = True
-        print("\nins demo: interrupted; stopping the graph and keeping the bag", flush=True)
+            if stop.requested:
+                print("\nins demo: interrupted; stopping the graph and keeping the bag",
+                      flush=True)
     finally:
         progress.close()
+    interrupted = stop.requested
     if tty:
         print()
+    bad = bringup.unclean_exits(graph.exit_codes)
+    if bad:
+        print("ins demo: warning: not every process stopped cleanly (exit codes "
+              + ", ".join(f"{k} {v}" for k, v in bad.items()) + ")", file=sys.stderr)
     rec = report.load_recording(bag)
     data = report.run_data(rec)
     if len(data.t_s) == 0:
@@ -145,7 +165,9 @@ def run(args: argparse.Namespace) -> int:
         runs = [("live: euler + righting (config/)", live_rows)]
         for label, name, sets in REPLAYS:
             out_bag = out / f"replay_{name}.mcap"
-            _replay(bag, out_bag, sets)
+            if not _replay(bag, out_bag, sets, stop):
+                print("ins demo: interrupted; offline comparison skipped", flush=True)
+                return 0
             runs.append((f"replay: {label}",
                          drift_rows(report.run_data(report.load_recording(out_bag,
                                                                           truth_from=bag)))))
@@ -153,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
         print(format_comparison(runs, "The same run, other configurations (ins replay of the "
                                       "recorded IMU data), against the paper:"))
     print(f"\nbag:  {bag}\nplot: {png}\nlook again later with: ins report {bag}")
-    return 130 if interrupted else 0
+    return 0
 
 
 # Configurations replayed offline over the recorded IMU data (label, file name, --set items).
@@ -164,11 +186,28 @@ REPLAYS: list[tuple[str, str, list[str]]] = [
 ]
 
 
-def _replay(bag: Path, out_bag: Path, sets: list[str]) -> None:
+def _replay(bag: Path, out_bag: Path, sets: list[str], stop: StopSignals) -> bool:
+    """Run ``ins replay``; False when a stop was requested meanwhile (the child is stopped)."""
     cmd = [str(executable_path("ins_bringup", "ins")), "replay", str(bag), "-o", str(out_bag),
            "--overwrite", "--progress", "never"]
     for s in sets:
         cmd += ["--set", s]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    if res.returncode != 0:
-        raise InsError(f"ins replay failed: {res.stderr.strip().splitlines()[-1:]}")
+    with subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          text=True, start_new_session=True) as child:
+        stop.on_stop(lambda: _signal_group(child.pid))
+        try:
+            _, err = child.communicate(timeout=600)
+        except subprocess.TimeoutExpired:
+            stop_process_group(child)  # type: ignore[arg-type]
+            raise InsError("ins replay did not finish within 600 s") from None
+    if stop.requested:
+        return False
+    if child.returncode != 0:
+        lines = err.strip().splitlines()
+        raise InsError(f"ins replay failed: {lines[-1] if lines else child.returncode}")
+    return True
+
+
+def _signal_group(pid: int) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(pid, signal.SIGINT)

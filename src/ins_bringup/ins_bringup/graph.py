@@ -4,8 +4,9 @@ There is no ``launch``/``ros2`` CLI on a pip-only ROS 2 install, so the bring-up
 executable of the installed workspace (``<prefix>/lib/<package>/<executable>``, where
 ``ros2 run`` looks) with ``--ros-args``: node name, namespace, parameter files and overrides.
 
-Stopping is ordered and bounded: the processes are stopped in reverse start order (so a recorder
-started first stops last and keeps everything), each with SIGINT, then SIGTERM, then SIGKILL.
+Stopping is ordered and bounded: the nodes are stopped together, then the plain programs (the
+recorder, started first) in reverse start order, so the recorder stops last and keeps
+everything; each stage with SIGINT, then SIGTERM, then SIGKILL to the whole process group.
 Every child runs in its own process group and gets SIGTERM from the kernel if this process dies
 (``PR_SET_PDEATHSIG``), so no node outlives the bring-up, even after a SIGKILL of the launcher.
 """
@@ -26,7 +27,8 @@ from typing import IO
 from ins_common.config import share_dir
 from ins_common.errors import InsError
 
-__all__ = ["Graph", "NodeProcess", "NodeSpec", "executable_path", "stop_process_group"]
+__all__ = ["Graph", "NodeProcess", "NodeSpec", "executable_path", "stop_process_group",
+           "stop_process_groups"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -47,22 +49,29 @@ def stop_process_group(popen: subprocess.Popen[bytes], timeout_s: float = 10.0) 
     SIGINT (a node's clean shutdown), then SIGTERM, then SIGKILL, each to the whole group, with
     bounded waits; whatever is left in the group afterwards (children of the child) is killed.
     """
-    if popen.poll() is None:
-        for sig, wait in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 3.0),
-                          (signal.SIGKILL, 3.0)):
-            try:
-                os.killpg(popen.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                popen.wait(timeout=wait)
-                break
-            except subprocess.TimeoutExpired:
-                continue
-    rc = popen.wait()
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(popen.pid, signal.SIGKILL)
-    return rc
+    return stop_process_groups([popen], timeout_s)[0]
+
+
+def stop_process_groups(popens: Sequence[subprocess.Popen[bytes]],
+                        timeout_s: float = 10.0) -> list[int]:
+    """:func:`stop_process_group` for several children at once (the waits overlap)."""
+    for sig, wait in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 3.0),
+                      (signal.SIGKILL, 3.0)):
+        alive = [p for p in popens if p.poll() is None]
+        if not alive:
+            break
+        for p in alive:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(p.pid, sig)
+        deadline = time.monotonic() + wait
+        for p in alive:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=max(0.0, deadline - time.monotonic()))
+    codes = [p.wait() for p in popens]
+    for p in popens:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(p.pid, signal.SIGKILL)
+    return codes
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
@@ -123,6 +132,7 @@ class Graph:
         base.setdefault("PYTHONUNBUFFERED", "1")
         self.env = base
         self.procs: list[NodeProcess] = []
+        self.exit_codes: dict[str, int] = {}
 
     def __enter__(self) -> Graph:
         return self
@@ -170,9 +180,19 @@ class Graph:
         return rc
 
     def stop_all(self, timeout_s: float = 10.0) -> dict[str, int]:
+        """Stop the nodes together, then the plain programs in reverse start order."""
         codes: dict[str, int] = {}
-        for proc in reversed(self.procs):
-            codes[proc.name] = self.stop(proc, timeout_s)
+        nodes = [p for p in self.procs if p.spec.is_node]
+        stages = [nodes] + [[p] for p in reversed(self.procs) if not p.spec.is_node]
+        for stage in stages:
+            if not stage:
+                continue
+            rcs = stop_process_groups([p.popen for p in stage], timeout_s)
+            for proc, rc in zip(stage, rcs, strict=True):
+                codes[proc.name] = rc
+                if proc.log is not None and not proc.log.closed:
+                    proc.log.close()
+        self.exit_codes.update(codes)
         return codes
 
     def wait_any_exit(self, seconds: float, poll_s: float = 0.1) -> NodeProcess | None:

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -109,9 +111,9 @@ def load_recording(path: Path, initial_heading_deg: float = 90.0,
     for src, topics in sources:
         try:
             _read_topics(read_ros2_messages, src, topics, series, quats, truth_quats)
-        except (McapError, OSError, ValueError, KeyError) as exc:
-            raise InsError(f"cannot read {src}: {exc} (a recording cut short can be repaired "
-                           "with: ins recover BAG -o FIXED.mcap)") from None
+        except (McapError, OSError, ValueError, KeyError, struct.error, EOFError) as exc:
+            raise InsError(f"cannot read {src}: {exc or type(exc).__name__} (not an MCAP bag, "
+                           "or cut short: ins recover BAG -o FIXED.mcap)") from None
     return _recording(series, quats, truth_quats, initial_heading_deg)
 
 
@@ -257,7 +259,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the strapdown node's initial_heading_deg of the run (default 90)")
 
 
+def _check_writable(path: Path) -> None:
+    """An output that cannot be written fails before any work (one line)."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise InsError(f"cannot write the plot to {path}: it is a directory")
+    if not parent.is_dir():
+        raise InsError(f"cannot write the plot to {path}: no directory {parent}")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InsError(f"cannot write the plot to {path}: permission denied")
+
+
 def run(args: argparse.Namespace) -> int:
+    plot_path: Path = args.plot or args.bag.with_suffix(".png")
+    _check_writable(plot_path)
     rec = load_recording(args.bag, args.initial_heading_deg)
     if len(rec.odom_t) == 0:
         raise InsError(f"{args.bag} has no ins/odom messages: record the strapdown node's "
@@ -265,6 +280,9 @@ def run(args: argparse.Namespace) -> int:
     data = run_data(rec)
     truth = "simulated truth" if rec.has_truth else "a board at rest (no truth in the bag)"
     print(format_table(drift_rows(data), f"Drift of {args.bag.name} against {truth}"))
-    png = plot_recording(rec, args.plot or args.bag.with_suffix(".png"), title=args.bag.name)
+    try:
+        png = plot_recording(rec, plot_path, title=args.bag.name)
+    except OSError as exc:
+        raise InsError(f"cannot write the plot to {plot_path}: {exc.strerror or exc}") from None
     print(f"plot: {png}")
     return 0

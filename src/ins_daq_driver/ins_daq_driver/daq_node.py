@@ -21,7 +21,10 @@ Time origin: ``t0`` is the ROS time at start, or, for the simulated board,
 ``sim_start_time_s`` when it is set (> 0): simulated time t = 0 is then that ROS time (epoch
 seconds), sample n is stamped ``sim_start_time_s + n / rate`` and is published once that time has
 come, so another simulator (the simulated GPS receiver) can run on the same timeline. A start
-time more than ``MAX_START_LAG_S`` in the past is refused (it would publish a burst).
+time already in the past (a node that was slow to start on a loaded machine) is never refused:
+the samples due since then are published at up to ``MAX_CATCH_UP_FACTOR`` times real time, so
+the timeline and every sample are kept and the burst is bounded; the lag is logged and
+``/diagnostics`` reports ``start_lag_s`` and ``backlog_s`` (WARN while catching up).
 """
 
 from __future__ import annotations
@@ -54,11 +57,13 @@ from ins_daq_driver.sim_truth import TruthBlock, TruthTap
 from ins_daq_driver.source import DaqBlock, DaqSource
 from ins_sim.trajectory import SCENARIOS, make_trajectory
 
-__all__ = ["MAX_START_LAG_S", "PARAMS", "DaqNode", "main"]
+__all__ = ["MAX_CATCH_UP_FACTOR", "MAX_START_LAG_S", "PARAMS", "DaqNode", "main"]
 
 PACKAGE = "ins_daq_driver"
-#: How far in the past ``sim_start_time_s`` may lie (node start-up takes a moment), s.
-MAX_START_LAG_S = 5.0
+#: A ``sim_start_time_s`` further in the past than this is logged as a late start, s.
+MAX_START_LAG_S = 0.5
+#: Catching up (a late start, a stalled process): at most this many times real time.
+MAX_CATCH_UP_FACTOR = 4.0
 
 PARAMS: list[Param] = [
     Param("backend", str, "data source: sim (simulated board) or nidaqmx (NI card)",
@@ -280,8 +285,11 @@ class DaqNode(Node):
         self._window_start = time.monotonic()
         self._window_count = 0
         self._closed = False
-        # Read again in the same tick only while the source is catching up (a full block).
+        # Read again in the same tick only while the source is catching up (a full block), and
+        # then at most MAX_CATCH_UP_FACTOR times the samples of the time since the last tick.
         self._catch_up = max(2, 2 * math.ceil(rate * v["publish_period_s"]))
+        self._last_tick = time.monotonic()
+        self._start_lag_s = 0.0
         self._start_source()
         self.get_logger().info(
             f"{v['backend']} source running at {self.source.rate_hz:g} Hz "
@@ -304,20 +312,28 @@ class DaqNode(Node):
         t0_ns = round(start_s * 1e9)
         lag_s = (ros_now_ns - t0_ns) / 1e9
         if lag_s > MAX_START_LAG_S:
-            raise ConfigError(
-                f"parameter 'sim_start_time_s' ({start_s:.3f}) is {lag_s:.1f} s in the past "
-                f"(more than {MAX_START_LAG_S:g} s): give a time ahead of the start, or 0.0"
-            )
+            # Slow to start (a loaded machine): keep the timeline, publish the backlog bounded.
+            self._start_lag_s = lag_s
+            self.get_logger().warning(
+                f"started {lag_s:.1f} s after sim_start_time_s: publishing the "
+                f"{math.floor(lag_s * self.values['rate_hz'])} samples due since then at up to "
+                f"{MAX_CATCH_UP_FACTOR:g}x real time")
         # Sample 0 becomes due when the ROS clock reaches t0 (same instant on the monotonic clock).
         self._start_at_ns = t0_ns
         self.source.start(t0_ns, mono0_ns=self.source.now_ns() + (t0_ns - ros_now_ns))
 
     def _on_tick(self) -> None:
-        while True:
+        now = time.monotonic()
+        budget = max(self._catch_up, math.ceil(
+            MAX_CATCH_UP_FACTOR * self.source.rate_hz * (now - self._last_tick)))
+        self._last_tick = now
+        sent = 0
+        while sent < budget:
             block = self.source.read()
             if block is None:
                 return
             self._publish(block)
+            sent += len(block)
             if len(block) < self._catch_up:
                 return
 
@@ -359,6 +375,8 @@ class DaqNode(Node):
         measured = self._window_count / dt
         self._window_start, self._window_count = now, 0
         st = self.source.stats()
+        due = getattr(self.source, "due", None)
+        backlog_s = (due() / self.source.rate_hz) if callable(due) else 0.0
         level, msg = OK, "running"
         if st.last_error:
             level, msg = ERROR, st.last_error
@@ -366,6 +384,8 @@ class DaqNode(Node):
             level, msg = WARN, f"{st.overruns} overrun(s), {self._gaps} sample(s) lost"
         elif self._saturated.any():
             level, msg = WARN, "saturated samples"
+        elif backlog_s > 0.5:
+            level, msg = WARN, f"catching up: {backlog_s:.1f} s behind"
         elif self._published == 0 and self._start_at_ns > self.get_clock().now().nanoseconds:
             msg = "waiting for sim_start_time_s"
         values: dict[str, object] = {
@@ -377,6 +397,8 @@ class DaqNode(Node):
             "overruns": st.overruns,
             "dropped_samples": max(st.dropped_samples, self._gaps),
             "board_file": str(self.board_path),
+            "start_lag_s": round(self._start_lag_s, 3),
+            "backlog_s": round(backlog_s, 3),
         }
         for k, name in enumerate(CHANNEL_NAMES):
             values[f"saturated_{name}"] = int(self._saturated[k])
