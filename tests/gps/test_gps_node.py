@@ -20,12 +20,14 @@ from ins_sim.geodesy import geodetic_to_enu
 
 S = 1_000_000_000
 TRUTH = CircleTruth(radius_m=30.0, speed_m_s=3.0)
+BAUD = 57600
 
 
 @pytest.fixture
 def receiver(tmp_path: Path) -> Iterator[tuple[SimReceiver, str]]:
+    # 5 Hz of u-blox M8 output needs more than 9600 baud (the writer keeps the baud's pace).
     rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=5.0, style="ublox_m8", seed=7,
-                                              no_fix_periods=((2.0, 3.0),)))
+                                              no_fix_periods=((2.0, 3.0),), baud=BAUD))
     try:
         port = rx.open_pty(tmp_path / "ttyGPS")
         rx.start()
@@ -66,6 +68,7 @@ def make_node(ros: RosHarness, **params: Any) -> Any:
 
     from ins_gps_bridge.gps_node import GpsNode
 
+    params.setdefault("baud", BAUD)
     overrides = [Parameter(k, value=v) for k, v in params.items()]
     return ros.add(GpsNode(context=ros.context, parameter_overrides=overrides))
 
@@ -180,7 +183,7 @@ def test_bad_parameters_stop_the_node_with_one_line(ros: RosHarness, params: dic
 def test_receiver_without_fix_for_a_long_time(ros: RosHarness, tmp_path: Path) -> None:
     """No fix at all: every epoch is published as NO_FIX with NaN (never 0, 0), the time
     reference still comes from the receiver, and /diagnostics warns."""
-    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=5.0, style="ublox6",
+    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=5.0, style="ublox6", baud=BAUD,
                                               no_fix_periods=((0.0, 1e9),)))
     try:
         port = rx.open_pty(tmp_path / "ttyGPS")
@@ -204,11 +207,11 @@ def test_gps_node_executable_reads_a_port_that_appears_later(
     """The installed executable starts without its port, keeps running, picks the receiver up
     when it appears, publishes fixes, and exits cleanly on SIGINT."""
     link = tmp_path / "ttyGPS"
-    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=5.0, style="ublox_f9",
+    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=5.0, style="ublox_f9", baud=115200,
                                               start_utc=datetime(2026, 12, 12, 12, tzinfo=UTC)))
     try:
         proc = procs.start("ins_gps_bridge", "gps_node", [
-            "--ros-args", "-p", f"port:={link}", "-p", "baud:=38400",
+            "--ros-args", "-p", f"port:={link}", "-p", "baud:=115200",
             "-p", "reconnect_min_s:=0.1", "-p", "reconnect_max_s:=0.5"])
         probe = Probe(ros)
         assert ros.spin_until(lambda: bool(probe.diag), timeout_s=15.0), proc.output()
@@ -221,6 +224,6 @@ def test_gps_node_executable_reads_a_port_that_appears_later(
                                                   .timestamp())
         assert procs.stop(proc) == 0
         out = proc.log_path.read_text(errors="replace")  # output() cannot flush a closed log
-        assert "cannot open serial port" in out and "open at 38400 baud" in out
+        assert "cannot open serial port" in out and "open at 115200 baud" in out
     finally:
         rx.close()

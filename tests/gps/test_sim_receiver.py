@@ -19,6 +19,8 @@ from ins_gps_bridge.sim_receiver import (
     SimReceiver,
     SimReceiverConfig,
     nmea_stream,
+    replay_serial,
+    serial_stream,
 )
 from ins_sim.geodesy import geodetic_to_enu
 
@@ -26,12 +28,22 @@ S = 1_000_000_000
 
 
 def decode_stream(stream: list[tuple[float, bytes]]) -> tuple[list[GpsFix], GpsStreamDecoder]:
+    """Decode one burst per epoch (nmea_stream), polling between epochs."""
     dec = GpsStreamDecoder()
     fixes: list[GpsFix] = []
     for t, data in stream:
+        fixes += dec.poll(int(t * S))
         fixes += dec.feed(data, int(t * S))
     fixes += dec.flush()
     return fixes, dec
+
+
+def decode_serial(truth: object, duration_s: float,
+                  cfg: SimReceiverConfig) -> tuple[list[GpsFix], GpsStreamDecoder]:
+    """Decode the receiver's bytes as the serial line delivers them (sentence by sentence at
+    cfg.baud), polled every 20 ms as gps_node does."""
+    dec = GpsStreamDecoder()
+    return [f for _, f in replay_serial(serial_stream(truth, duration_s, cfg), dec)], dec
 
 
 @pytest.mark.parametrize("style", STYLES)
@@ -46,8 +58,10 @@ def test_every_sentence_has_a_valid_checksum_and_parses(style: str) -> None:
                 msg = pynmea2.parse(line, check=True)
                 types.add(msg.sentence_type)
     expected = {"GGA", "RMC", "VTG", "GSA", "GSV"}
-    if style != "sirf":
+    if style.startswith("ublox"):
         expected |= {"GST", "ZDA", "GLL"}
+    if style == "gpgl":
+        expected |= {"GST"}
     assert types == expected
 
 
@@ -56,7 +70,7 @@ def test_styles_decode_to_truth_within_noise(style: str) -> None:
     cfg = SimReceiverConfig(style=style, seed=3, horizontal_sigma_m=1.5, vertical_sigma_m=3.0,
                             no_fix_periods=((20.0, 25.0),))
     truth = CircleTruth(radius_m=40.0, speed_m_s=4.0, rest_s=2.0)
-    fixes, dec = decode_stream(nmea_stream(truth, 40.0, cfg))
+    fixes, dec = decode_serial(truth, 40.0, cfg)
     assert len(fixes) == 40
     assert dec.counters.rejected == 0 and dec.counters.garbage_bytes == 0
     errs_h, errs_v, errs_vel = [], [], []
@@ -73,7 +87,7 @@ def test_styles_decode_to_truth_within_noise(style: str) -> None:
         errs_v.append(enu[2] - pos[2])
         assert f.vel_enu_m_s is not None
         errs_vel.append(np.hypot(f.vel_enu_m_s[0] - vel[0], f.vel_enu_m_s[1] - vel[1]))
-        if style == "sirf":
+        if style in ("sirf", "mtk"):
             assert f.cov_type == CovarianceType.APPROXIMATED
         else:
             assert f.cov_type == CovarianceType.DIAGONAL_KNOWN
@@ -94,6 +108,7 @@ def test_styles_report_their_constellations() -> None:
         svc[style] = fixes[0].service
     assert svc["ublox6"] == Service.GPS and svc["sirf"] == Service.GPS
     assert svc["ublox_m8"] == Service.GPS | Service.GLONASS
+    assert svc["mtk"] == Service.GPS and svc["gpgl"] == Service.GPS | Service.GLONASS
     assert svc["ublox_f9"] == Service.GPS | Service.GLONASS | Service.GALILEO | Service.COMPASS
 
 
@@ -119,18 +134,22 @@ def test_outages_are_silent_and_ubx_is_tolerated() -> None:
     assert [len(d) == 0 for _, d in stream] == [False, True, True, False, False]
     fixes, dec = decode_stream(stream)
     assert len(fixes) == 3 and all(f.has_fix for f in fixes)
-    assert dec.counters.garbage_bytes > 0 and dec.counters.rejected == 0
+    # Issue 13 changed this expectation: a valid UBX frame is now framed and counted (and
+    # skipped as an unused class), no longer garbage.
+    c = dec.counters
+    assert c.garbage_bytes == 0 and c.rejected == 0 and c.ubx_frames == 3 and c.ubx_unused == 3
 
 
 def test_pty_unplug_replug_through_the_serial_reader(tmp_path: Path) -> None:
     link = tmp_path / "ttyGPS"
-    rx = SimReceiver(CircleTruth(), SimReceiverConfig(rate_hz=10.0, seed=1))
+    # 10 Hz needs a fast line: the receiver writes at its baud rate, sentence by sentence.
+    rx = SimReceiver(CircleTruth(), SimReceiverConfig(rate_hz=10.0, seed=1, baud=115200))
     src: SerialSource | None = None
     try:
         port = rx.open_pty(link)
         assert port == str(link) and link.is_symlink()
         rx.start()
-        src = SerialSource(port, 9600, backoff_min_s=0.05, backoff_max_s=0.2)
+        src = SerialSource(port, 115200, backoff_min_s=0.05, backoff_max_s=0.2)
         src.start()
         dec = GpsStreamDecoder()
         fixes: list[GpsFix] = []
@@ -211,7 +230,7 @@ def test_serial_source_reports_a_path_that_is_not_a_serial_port(tmp_path: Path) 
 def test_start_time_aligns_simulated_time(tmp_path: Path) -> None:
     from ins_gps_bridge.sim_receiver import start_sim_receiver
 
-    cfg = SimReceiverConfig(rate_hz=10.0)
+    cfg = SimReceiverConfig(rate_hz=10.0, baud=115200)
     rx, port = start_sim_receiver(CircleTruth(), tmp_path / "tty", cfg,
                                   t0_monotonic=time.monotonic() - 3.0)
     src = SerialSource(port, 9600, backoff_min_s=0.05, backoff_max_s=0.1)

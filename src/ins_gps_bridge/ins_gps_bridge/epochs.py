@@ -8,12 +8,11 @@ the next epoch. An epoch is over when
    count);
 2. the sentence that ended the receiver's last two epochs arrives again (``last``): the
    receiver's epoch structure, learned. This closes the epoch with no delay;
-3. the line has been quiet — no byte at all, whatever it is — for longer than the learned gap
-   (``quiet``): half the shortest quiet time measured between recent epochs, but at least 1.5 ×
-   the longest pause measured inside recent epochs (a USB or scheduler stall), and, once the
-   last sentence is known, at least half the epoch period (quiet is then only the fallback
-   for a lost last sentence or a silent receiver). Until two epochs have been measured, the
-   configured ``initial_gap_s``.
+3. the line has been quiet — no byte at all, whatever it is — for longer than the gap
+   (``quiet``): until the last sentence is known, the configured ``initial_gap_s``; once it is
+   known, half the measured epoch period (quiet is then only the fallback for a lost last
+   sentence or a receiver that fell silent). Never less than 1.5 × the longest pause measured
+   inside recent epochs (a USB or scheduler stall), and a pause that split an epoch counts.
 
 Time is an argument everywhere (nanoseconds of the caller's receive clock). Every decision is
 made on two facts per sentence: when its first byte arrived (``start_ns``) and when its last
@@ -87,7 +86,8 @@ class EpochClock:
         self._gaps = [(e, g) for e, g in self._gaps if boundary_ns is not None and e > boundary_ns]
         self._prev_end_ns = end_ns
         self.open = False
-        if by_content and last_key is not None:
+        del by_content  # a quiet close is confirmed or undone (split) by what follows
+        if last_key is not None:
             self._last_keys.append(last_key)
             if len(self._last_keys) == 2 and self._last_keys[0] == self._last_keys[1]:
                 self.last_key = last_key
@@ -105,14 +105,11 @@ class EpochClock:
 
     def gap_ns(self) -> int:
         """The quiet time after which the open epoch is over."""
-        if len(self._quiet) < 2:
-            return max(self.initial_gap_ns, int(1.5 * max(self._pauses, default=0)))
-        gap = min(self._quiet) // 2
-        gap = max(gap, int(1.5 * max(self._pauses, default=0)), self.min_gap_ns)
-        if self.last_key is not None and self._periods:
-            periods = sorted(self._periods)
-            gap = max(gap, periods[len(periods) // 2] // 2)
-        return gap
+        pauses = int(1.5 * max(self._pauses, default=0))
+        if self.last_key is None or not self._periods:
+            return max(self.initial_gap_ns, pauses)
+        periods = sorted(self._periods)
+        return max(periods[len(periods) // 2] // 2, pauses, self.min_gap_ns)
 
     def learned(self) -> dict[str, object]:
         """What has been learned (for /diagnostics)."""
@@ -120,6 +117,7 @@ class EpochClock:
         return {
             "epoch_gap_ms": round(self.gap_ns() / 1e6, 1),
             "epoch_period_ms": round(periods[len(periods) // 2] / 1e6, 1) if periods else "-",
+            "epoch_quiet_ms": round(min(self._quiet) / 1e6, 1) if self._quiet else "-",
             "epoch_last_sentence": "-" if self.last_key is None else _key_name(self.last_key),
         }
 

@@ -341,7 +341,8 @@ class NmeaInterpreter:
         vtg = _as(ep.pick("VTG"), Vtg)
         nan = math.nan
         lat_o = lon_o = alt_o = nan
-        cov, cov_type = (0.0,) * 9, CovarianceType.UNKNOWN
+        cov: tuple[float, ...] = (0.0,) * 9
+        cov_type = CovarianceType.UNKNOWN
         vel: tuple[float, float, float] | None = None
         geoid_source = ""
         if sol.status != FixStatus.NO_FIX:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import calendar
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
 __all__ = ["KMH_M_S", "KNOT_M_S", "FieldError", "Parsed", "parse_fields"]
@@ -293,8 +294,9 @@ def _gll(d: list[str]) -> TimeOnly:
         return TimeOnly(None)  # GLL is only used to mark the epoch: never an error
 
 
-_PARSERS = {"GGA": _gga, "RMC": _rmc, "VTG": _vtg, "GSA": _gsa, "GST": _gst, "ZDA": _zda,
-            "GNS": _gns, "GLL": _gll}
+_PARSERS: dict[str, Callable[[list[str]], Parsed]] = {
+    "GGA": _gga, "RMC": _rmc, "VTG": _vtg, "GSA": _gsa, "GST": _gst, "ZDA": _zda, "GNS": _gns,
+    "GLL": _gll}
 USED = frozenset(_PARSERS)
 
 

@@ -1,4 +1,4 @@
-"""A simulated GNSS receiver that writes NMEA for a truth trajectory to a pseudo-terminal.
+"""A simulated GNSS receiver that writes NMEA (and UBX) for a truth trajectory to a pty.
 
 Pure Python (no rclpy). The receiver samples a truth trajectory (ENU position and velocity
 relative to an origin, the same trajectory the simulated sensor board uses), adds white noise
@@ -6,34 +6,47 @@ relative to an origin, the same trajectory the simulated sensor board uses), add
 (:mod:`ins_sim.geodesy`) and prints the sentences of one epoch with correct checksums, at
 ``rate_hz``:
 
-- GGA (MSL altitude = ellipsoidal height − geoid separation), RMC, VTG, GSA, GSV, GST (reporting
-  σ_h / σ_v), ZDA, GLL.
-- ``style`` mimics real receivers:
+- GGA (MSL altitude = ellipsoidal height − geoid separation; the separation field left empty
+  with ``geoid_separation_in_gga=False``), RMC, VTG, GSA, GSV, GST (reporting σ_h / σ_v), ZDA,
+  GLL; with ``ubx_nav`` also UBX-NAV-PVT and NAV-COV (pyubx2) of the same measurement, before the
+  NMEA (``nmea=False``: UBX only).
+- ``style`` mimics the orderings of real receiver families (generated here: no real receiver
+  logs could be fetched on this machine):
 
   ========== ======= ======== ==================================================================
-  style      talker  NMEA     notes
+  style      talker  NMEA     order and notes
   ========== ======= ======== ==================================================================
-  ublox6     GP      2.3      RMC/VTG with mode indicator; GST and ZDA enabled
-  ublox_m8   GN      4.0      GN position sentences, one GSA per constellation, GP/GL GSV
-  ublox_f9   GN      4.10     RMC with navigational status, GSA/GSV with system/signal IDs,
-                              GPS, GLONASS, Galileo, BeiDou
-  sirf       GP      2.2      GGA first, RMC without mode, 3-decimal time; without a fix it
-                              keeps printing the last position with quality 0 / status V
+  ublox6     GP      2.3      RMC VTG GGA GSA GSV GLL GST ZDA (GST after GSV, as u-blox with
+                              GST enabled)
+  ublox_m8   GN      4.0      same order; GN position, one GSA per constellation, GP/GL GSV
+  ublox_f9   GN      4.10     same order; RMC with navigational status, GSA/GSV with system and
+                              signal IDs, GPS, GLONASS, Galileo, BeiDou
+  sirf       GP      2.2      GGA GSA GSV RMC VTG (the epoch goes on after GSV); 3-decimal
+                              time; without a fix it prints the last position with quality 0
+  mtk        GP      3.01     RMC VTG GGA GSA GSV
+  gpgl       GP+GL   4.0      GPGGA GLGGA GPRMC GLRMC VTG GPGSA GLGSA GSV GST: one position
+                              sentence per talker, no GN (multi-talker receivers)
   ========== ======= ======== ==================================================================
 
-- ``no_fix_periods`` ((t0, t1) pairs, s): the receiver talks but has no fix; ``outages``: it is
-  silent (nothing is written).
+- ``no_fix_periods`` ((t0, t1) pairs, s): the receiver talks but has no fix (with
+  ``cold_start_placeholder`` its GGA holds ``8960.0000`` latitude, with ``cold_start_date`` its
+  RMC (status V) a wrong battery-clock date); ``outages``: it is silent.
 
 Time: epoch k is at simulated time t = k / rate_hz from ``start_utc``; the receiver's UTC is
 ``start_utc + t``. Truth is a callable ``t_s -> (pos_enu_m, vel_enu_m_s)`` or any object with
-``sample(t_s)`` returning an object with ``pos_n_m`` and ``vel_n_m_s`` (``ins_sim`` trajectories,
-whose ``origin_llh`` is then used).
+``sample(t_s)`` returning an object with ``pos_n_m`` and ``vel_n_m_s`` (``ins_sim``
+trajectories, whose ``origin_llh`` is then used).
 
-Use: :func:`nmea_epoch` / :func:`nmea_stream` produce the bytes in-process (tests, benchmarks);
-:class:`SimReceiver` runs a writer thread on a pty (``open_pty()`` returns the slave path a
-serial reader opens; ``link`` makes a stable symlink to it, like ``/dev/serial/by-id``);
-``unplug()`` closes the pty as a pulled cable does, ``replug()`` opens a new one behind the same
-link.
+Pace: like a real receiver, the writer sends sentence by sentence at the serial speed ``baud``
+(10 bits a byte), starting ``output_delay_s`` after the epoch; ``baud=0`` writes each epoch in
+one burst (the old behaviour).
+
+Use: :func:`nmea_epoch` / :func:`nmea_stream` produce the bytes in-process, one burst per epoch;
+:func:`serial_stream` gives them timed as a serial reader receives them, with optional stalls
+(deterministic tests and benchmarks); :class:`SimReceiver` runs a writer thread on a pty
+(``open_pty()`` returns the slave path a serial reader opens; ``link`` makes a stable symlink to
+it, like ``/dev/serial/by-id``); ``unplug()`` closes the pty as a pulled cable does,
+``replug()`` opens a new one behind the same link.
 """
 
 from __future__ import annotations
@@ -63,11 +76,14 @@ __all__ = [
     "TruthFn",
     "nmea_epoch",
     "nmea_stream",
+    "replay_serial",
+    "serial_stream",
     "start_sim_receiver",
     "truth_function",
+    "ubx_nav_frames",
 ]
 
-STYLES = ("ublox6", "ublox_m8", "ublox_f9", "sirf")
+STYLES = ("ublox6", "ublox_m8", "ublox_f9", "sirf", "mtk", "gpgl")
 
 TruthFn = Callable[[float], tuple[Sequence[float], Sequence[float]]]
 """``t_s -> (pos_enu_m, vel_enu_m_s)``: truth relative to the origin, ENU."""
@@ -93,10 +109,20 @@ class SimReceiverConfig:
     no_fix_periods: tuple[tuple[float, float], ...] = ()
     outages: tuple[tuple[float, float], ...] = ()
     inject_ubx: bool = False  # write a binary UBX frame between epochs (u-blox NMEA+UBX output)
+    baud: int = 9600  # pace of the writer, 10 bits a byte; 0 = each epoch in one burst
+    output_delay_s: float = 0.05  # from the epoch's time to its first byte
+    geoid_separation_in_gga: bool = True
+    cold_start_placeholder: bool = False  # no-fix GGA with the 8960.0000 placeholder latitude
+    cold_start_date: datetime | None = None  # no-fix RMC (status V) date from a wrong clock
+    nmea: bool = True
+    ubx_nav: bool = False  # UBX-NAV-PVT (+ NAV-COV with ubx_cov) before the NMEA of each epoch
+    ubx_cov: bool = True
 
     def __post_init__(self) -> None:
         if self.style not in STYLES:
             raise ValueError(f"unknown receiver style {self.style!r}; one of: {', '.join(STYLES)}")
+        if self.baud < 0:
+            raise ValueError(f"baud must be >= 0, got {self.baud}")
         if not (0.0 < self.rate_hz <= 50.0):
             raise ValueError(f"rate_hz must be in (0, 50], got {self.rate_hz}")
 
@@ -222,18 +248,54 @@ class _State:
     last_pos: tuple[float, float, float] | None = None  # last fix (lat, lon, h) for SiRF
 
 
-def _epoch_sentences(k: int, truth: TruthFn, cfg: SimReceiverConfig, origin: tuple[float, float,
-                     float], st: _State) -> list[str]:
-    t_s = k / cfg.rate_hz
-    utc = cfg.start_utc + timedelta(seconds=t_s)
-    style = cfg.style
-    sirf = style == "sirf"
-    dec_t = 3 if sirf else 2
-    dec_ll = 4 if sirf else 5
-    tm = _time_field(utc, dec_t)
-    date = f"{utc.day:02d}{utc.month:02d}{utc.year % 100:02d}"
-    fix = not _in(cfg.no_fix_periods, t_s)
+@dataclass(frozen=True)
+class _Style:
+    """How a receiver family prints (talkers, NMEA version, decimals, sentence order)."""
 
+    talker: str  # of the position sentences
+    version: str
+    dec_time: int
+    dec_ll: int
+    constellations: tuple[str, ...]
+    gsa_talker: str | None  # None: each constellation its own talker
+    system_ids: bool
+    position_talkers: tuple[str, ...]  # several: one GGA/RMC per talker (GP + GL receivers)
+    order: tuple[str, ...]  # GGA RMC VTG GSA GSV GLL GST ZDA
+
+
+_STYLE_TABLE = {
+    "ublox6": _Style("GP", "2.3", 2, 5, ("GP",), "GP", False, ("GP",),
+                     ("RMC", "VTG", "GGA", "GSA", "GSV", "GLL", "GST", "ZDA")),
+    "ublox_m8": _Style("GN", "4.0", 2, 5, ("GP", "GL"), "GN", False, ("GN",),
+                       ("RMC", "VTG", "GGA", "GSA", "GSV", "GLL", "GST", "ZDA")),
+    "ublox_f9": _Style("GN", "4.10", 2, 5, ("GP", "GL", "GA", "GB"), "GN", True, ("GN",),
+                       ("RMC", "VTG", "GGA", "GSA", "GSV", "GLL", "GST", "ZDA")),
+    "sirf": _Style("GP", "2.2", 3, 4, ("GP",), "GP", False, ("GP",),
+                   ("GGA", "GSA", "GSV", "RMC", "VTG")),
+    "mtk": _Style("GP", "3.01", 3, 4, ("GP",), "GP", False, ("GP",),
+                  ("RMC", "VTG", "GGA", "GSA", "GSV")),
+    "gpgl": _Style("GP", "4.0", 2, 5, ("GP", "GL"), None, False, ("GP", "GL"),
+                   ("GGA", "RMC", "VTG", "GSA", "GSV", "GST")),
+}
+
+
+@dataclass(frozen=True)
+class _Meas:
+    """One epoch's receiver output before formatting."""
+
+    k: int
+    utc: datetime
+    fix: bool
+    lat: float
+    lon: float
+    h: float
+    speed: float
+    course: float
+
+
+def _measure(k: int, truth: TruthFn, cfg: SimReceiverConfig,
+             origin: tuple[float, float, float], st: _State) -> _Meas:
+    t_s = k / cfg.rate_hz
     pos, vel = truth(t_s)
     noise = st.rng.standard_normal(6)  # always drawn: the noise sequence does not depend on fixes
     pos_n = np.asarray(pos, dtype=float) + np.array([
@@ -242,76 +304,109 @@ def _epoch_sentences(k: int, truth: TruthFn, cfg: SimReceiverConfig, origin: tup
     vel_n = np.asarray(vel, dtype=float) + cfg.velocity_sigma_m_s * np.array(
         [noise[3], noise[4], 0.0])
     lat_a, lon_a, h_a = enu_to_geodetic(pos_n, origin)
-    lat, lon, h = float(lat_a), float(lon_a), float(h_a)
-    msl = h - cfg.geoid_separation_m
     speed = math.hypot(float(vel_n[0]), float(vel_n[1]))
     course = math.degrees(math.atan2(float(vel_n[0]), float(vel_n[1]))) % 360.0
-    kn = speed / KNOT_M_S
-    course_s = f"{course:.2f}" if speed >= 0.1 else ""
+    fix = not _in(cfg.no_fix_periods, t_s)
+    m = _Meas(k, cfg.start_utc + timedelta(seconds=t_s), fix, float(lat_a), float(lon_a),
+              float(h_a), speed, course)
     if fix:
-        st.last_pos = (lat, lon, h)
+        st.last_pos = (m.lat, m.lon, m.h)
+    return m
 
-    if style == "ublox6":
-        pt, mode_ver = "GP", "2.3"
-    elif style in ("ublox_m8", "ublox_f9"):
-        pt, mode_ver = "GN", "4.10" if style == "ublox_f9" else "4.0"
-    else:
-        pt, mode_ver = "GP", "2.2"
-    f410 = mode_ver == "4.10"
-    has_mode = mode_ver != "2.2"
 
-    sep = f"{cfg.geoid_separation_m:.1f}"
-    if fix:
-        ll = f"{_lat_field(lat, dec_ll)},{_lon_field(lon, dec_ll)}"
-        gga = (f"{pt}GGA,{tm},{ll},1,{cfg.num_sats:02d},{cfg.hdop:.2f},{msl:.1f},M,{sep},M,,")
-    elif sirf and st.last_pos is not None:
+def _ll(lat: float, lon: float, sty: _Style) -> str:
+    return f"{_lat_field(lat, sty.dec_ll)},{_lon_field(lon, sty.dec_ll)}"
+
+
+def _gga_body(m: _Meas, sty: _Style, talker: str, cfg: SimReceiverConfig, st: _State) -> str:
+    tm = _time_field(m.utc, sty.dec_time)
+    sep = f"{cfg.geoid_separation_m:.1f}" if cfg.geoid_separation_in_gga else ""
+    if m.fix:
+        return (f"{talker}GGA,{tm},{_ll(m.lat, m.lon, sty)},1,{cfg.num_sats:02d},"
+                f"{cfg.hdop:.2f},{m.h - cfg.geoid_separation_m:.1f},M,{sep},M,,")
+    if sty.version == "2.2" and st.last_pos is not None:
         # SiRF keeps printing its last position without a fix.
         la, lo, hh = st.last_pos
-        ll = f"{_lat_field(la, dec_ll)},{_lon_field(lo, dec_ll)}"
-        gga = f"{pt}GGA,{tm},{ll},0,00,,{hh - cfg.geoid_separation_m:.1f},M,{sep},M,,"
-    else:
-        ll = ",,,"
-        gga = f"{pt}GGA,{tm},,,,,0,00,99.99,,,,,,"
+        return (f"{talker}GGA,{tm},{_ll(la, lo, sty)},0,00,,"
+                f"{hh - cfg.geoid_separation_m:.1f},M,{sep},M,,")
+    if cfg.cold_start_placeholder:
+        return f"{talker}GGA,{tm},8960.0000,N,00000.0000,E,0,00,99.9,0.0,M,0.0,M,,"
+    return f"{talker}GGA,{tm},,,,,0,00,99.99,,,,,,"
 
-    status = "A" if fix else "V"
-    mode = ("A" if fix else "N")
-    rmc_fields = [f"{pt}RMC", tm, status, ll]  # ll is empty without a fix, except for SiRF
-    sp = f"{kn:.3f}" if fix else ""
-    rmc_fields += [sp, course_s if fix else "", date, "", ""]
-    if has_mode:
-        rmc_fields.append(mode)
-    if f410:
-        rmc_fields.append("V")  # navigational status: V = equipment does not give status
-    rmc = ",".join(rmc_fields)
-    vtg = (f"{pt}VTG,{course_s if fix else ''},T,,M,{sp},N,{(speed * 3.6 if fix else 0):.3f},K"
-           if fix else f"{pt}VTG,,,,,,,,")
-    if has_mode:  # NMEA 2.2 VTG has no mode field
-        vtg += f",{mode}"
-    if fix:
-        gst = (f"{pt}GST,{tm},{cfg.horizontal_sigma_m * 1.2:.1f},{cfg.horizontal_sigma_m:.1f},"
-               f"{cfg.horizontal_sigma_m:.1f},0.0,{cfg.horizontal_sigma_m:.1f},"
-               f"{cfg.horizontal_sigma_m:.1f},{cfg.vertical_sigma_m:.1f}")
-    else:
-        gst = f"{pt}GST,{tm},,,,,,,"
-    zda = f"{pt}ZDA,{tm},{utc.day:02d},{utc.month:02d},{utc.year:04d},00,00"
-    gll = f"{pt}GLL,{ll},{tm},{status}" + (f",{mode}" if has_mode else "")
 
-    if style == "ublox6":
-        gsa = [_gsa("GP", fix, [s[0] for s in _SATS["GP"]], cfg, None)]
-        gsv = _gsv("GP", _SATS["GP"], None)
-    elif style == "ublox_m8":
-        gsa = [_gsa("GN", fix, [s[0] for s in _SATS[t]], cfg, None) for t in ("GP", "GL")]
-        gsv = _gsv("GP", _SATS["GP"], None) + _gsv("GL", _SATS["GL"], None)
-    elif style == "ublox_f9":
-        talkers = ("GP", "GL", "GA", "GB")
-        gsa = [_gsa("GN", fix, [s[0] for s in _SATS[t]], cfg, _SYSTEM_IDS[t]) for t in talkers]
-        gsv = [g for t in talkers for g in _gsv(t, _SATS[t], "1")]
-    else:
-        gsa = [_gsa("GP", fix, [s[0] for s in _SATS["GP"]], cfg, None)]
-        gsv = _gsv("GP", _SATS["GP"], None)
+def _ll_or_empty(m: _Meas, sty: _Style, st: _State) -> str:
+    if m.fix:
+        return _ll(m.lat, m.lon, sty)
+    if sty.version == "2.2" and st.last_pos is not None:
+        return _ll(st.last_pos[0], st.last_pos[1], sty)
+    return ",,,"
 
-    bodies = [gga, *gsa, *gsv, rmc, vtg] if sirf else [rmc, vtg, gga, *gsa, *gsv, gll, gst, zda]
-    return [with_checksum(b) for b in bodies]
+
+def _rmc_body(m: _Meas, sty: _Style, talker: str, cfg: SimReceiverConfig, st: _State) -> str:
+    utc = m.utc if m.fix or cfg.cold_start_date is None else cfg.cold_start_date
+    date = f"{utc.day:02d}{utc.month:02d}{utc.year % 100:02d}"
+    course = f"{m.course:.2f}" if m.fix and m.speed >= 0.1 else ""
+    speed = f"{m.speed / KNOT_M_S:.3f}" if m.fix else ""
+    fields = [f"{talker}RMC", _time_field(m.utc, sty.dec_time), "A" if m.fix else "V",
+              _ll_or_empty(m, sty, st), speed, course, date, "", ""]
+    if sty.version != "2.2":
+        fields.append("A" if m.fix else "N")
+    if sty.version == "4.10":
+        fields.append("V")  # navigational status: V = equipment does not give status
+    return ",".join(fields)
+
+
+def _vtg_body(m: _Meas, sty: _Style, talker: str) -> str:
+    course = f"{m.course:.2f}" if m.speed >= 0.1 else ""
+    body = (f"{talker}VTG,{course},T,,M,{m.speed / KNOT_M_S:.3f},N,{m.speed * 3.6:.3f},K"
+            if m.fix else f"{talker}VTG,,,,,,,,")
+    if sty.version != "2.2":  # NMEA 2.2 VTG has no mode field
+        body += ",A" if m.fix else ",N"
+    return body
+
+
+def _gst_body(m: _Meas, sty: _Style, talker: str, cfg: SimReceiverConfig) -> str:
+    tm = _time_field(m.utc, sty.dec_time)
+    if not m.fix:
+        return f"{talker}GST,{tm},,,,,,,"
+    hs = cfg.horizontal_sigma_m
+    return (f"{talker}GST,{tm},{hs * 1.2:.1f},{hs:.1f},{hs:.1f},0.0,{hs:.1f},{hs:.1f},"
+            f"{cfg.vertical_sigma_m:.1f}")
+
+
+def _sat_bodies(m: _Meas, sty: _Style, cfg: SimReceiverConfig) -> tuple[list[str], list[str]]:
+    gsa, gsv = [], []
+    signal = "1" if sty.system_ids else None
+    for t in sty.constellations:
+        ids = [s[0] for s in _SATS[t]]
+        gsa.append(_gsa(sty.gsa_talker or t, m.fix, ids, cfg,
+                        _SYSTEM_IDS[t] if sty.system_ids else None))
+        gsv += _gsv(t, _SATS[t], signal)
+    return gsa, gsv
+
+
+def _epoch_sentences(k: int, truth: TruthFn, cfg: SimReceiverConfig, origin: tuple[float, float,
+                     float], st: _State) -> list[str]:
+    """The sentences (with checksums, no CR/LF) of epoch ``k`` in the style's order."""
+    sty = _STYLE_TABLE[cfg.style]
+    m = _measure(k, truth, cfg, origin, st)
+    tm = _time_field(m.utc, sty.dec_time)
+    mode = ("," + ("A" if m.fix else "N")) if sty.version != "2.2" else ""
+    gsa, gsv = _sat_bodies(m, sty, cfg)
+    pt = sty.position_talkers
+    parts = {
+        "GGA": [_gga_body(m, sty, t, cfg, st) for t in pt],
+        "RMC": [_rmc_body(m, sty, t, cfg, st) for t in pt],
+        "VTG": [_vtg_body(m, sty, sty.talker)],
+        "GSA": gsa,
+        "GSV": gsv,
+        "GLL": [f"{sty.talker}GLL,{_ll_or_empty(m, sty, st)},{tm},{'A' if m.fix else 'V'}"
+                + mode],
+        "GST": [_gst_body(m, sty, sty.talker, cfg)],
+        "ZDA": [f"{sty.talker}ZDA,{tm},{m.utc.day:02d},{m.utc.month:02d},{m.utc.year:04d},"
+                "00,00"],
+    }
+    return [with_checksum(b) for kind in sty.order for b in parts[kind]]
 
 
 def _ubx_frame(k: int) -> bytes:
@@ -323,6 +418,66 @@ def _ubx_frame(k: int) -> bytes:
         a = (a + ch) & 0xFF
         b = (b + a) & 0xFF
     return b"\xb5\x62" + body + bytes([a, b])
+
+
+_GPS_EPOCH = datetime(1980, 1, 6, tzinfo=UTC)
+GPS_UTC_LEAP_S = 18
+"""GPS − UTC in seconds (since 2017) used for the simulated iTOW."""
+
+
+def ubx_nav_frames(k: int, truth: Any, cfg: SimReceiverConfig, st: _State | None = None,
+                   origin: tuple[float, float, float] | None = None) -> list[bytes]:
+    """UBX-NAV-PVT and (with ``cfg.ubx_cov``) UBX-NAV-COV of epoch ``k``, built with pyubx2.
+
+    With ``st`` the measurement shares the NMEA sentences' noise draw (call after
+    :func:`_epoch_sentences` for the same epoch with a copy of the state)."""
+    from pyubx2 import GET, UBXMessage
+
+    state = st if st is not None else _State(np.random.default_rng(cfg.seed))
+    m = _measure(k, truth_function(truth), cfg, origin or _origin_of(truth, cfg.origin_llh),
+                 state)
+    gps_s = (m.utc - _GPS_EPOCH).total_seconds() + GPS_UTC_LEAP_S
+    itow = round((gps_s % 604800.0) * 1000.0)
+    chi = math.radians(m.course)
+    vel_n, vel_e = m.speed * math.cos(chi), m.speed * math.sin(chi)
+    pvt = UBXMessage(
+        "NAV", "NAV-PVT", GET, iTOW=itow, year=m.utc.year, month=m.utc.month, day=m.utc.day,
+        hour=m.utc.hour, min=m.utc.minute, second=m.utc.second, validDate=1, validTime=1,
+        fullyResolved=1, tAcc=30, nano=m.utc.microsecond * 1000, fixType=3 if m.fix else 0,
+        gnssFixOk=int(m.fix), numSV=cfg.num_sats if m.fix else 0, lon=m.lon, lat=m.lat,
+        height=round(m.h * 1000.0), hMSL=round((m.h - cfg.geoid_separation_m) * 1000.0),
+        hAcc=round(cfg.horizontal_sigma_m * 1000.0), vAcc=round(cfg.vertical_sigma_m * 1000.0),
+        velN=round(vel_n * 1000.0), velE=round(vel_e * 1000.0), velD=0,
+        gSpeed=round(m.speed * 1000.0), headMot=m.course,
+        sAcc=round(cfg.velocity_sigma_m_s * 1000.0), headAcc=1.0, pDOP=cfg.pdop)
+    frames = [pvt.serialize()]
+    if cfg.ubx_cov:
+        h2, v2, s2 = cfg.horizontal_sigma_m ** 2, cfg.vertical_sigma_m ** 2, (
+            cfg.velocity_sigma_m_s ** 2)
+        cov = UBXMessage(
+            "NAV", "NAV-COV", GET, iTOW=itow, posCovValid=int(m.fix), velCovValid=int(m.fix),
+            posCovNN=h2, posCovNE=0.1 * h2, posCovND=0.05 * h2, posCovEE=1.2 * h2,
+            posCovED=-0.02 * h2, posCovDD=v2, velCovNN=s2, velCovNE=0.0, velCovND=0.0,
+            velCovEE=s2, velCovED=0.0, velCovDD=2.0 * s2)
+        frames.append(cov.serialize())
+    return frames
+
+
+def _epoch_bytes(k: int, fn: TruthFn, cfg: SimReceiverConfig,
+                 origin: tuple[float, float, float], st: _State) -> list[bytes]:
+    """What the receiver writes for epoch ``k``, piece by piece (sentences and frames)."""
+    rng_state = st.rng.bit_generator.state
+    last = st.last_pos
+    pieces = [(s + "\r\n").encode() for s in _epoch_sentences(k, fn, cfg, origin, st)]
+    if not cfg.nmea:
+        pieces = []
+    if cfg.ubx_nav:
+        twin = _State(np.random.default_rng(), last)
+        twin.rng.bit_generator.state = rng_state  # the same measurement as the NMEA
+        pieces = ubx_nav_frames(k, fn, cfg, twin, origin) + pieces
+    if cfg.inject_ubx:
+        pieces.append(_ubx_frame(k))
+    return pieces
 
 
 def nmea_epoch(k: int, truth: Any, config: SimReceiverConfig | None = None,
@@ -339,7 +494,9 @@ def nmea_epoch(k: int, truth: Any, config: SimReceiverConfig | None = None,
 
 def nmea_stream(truth: Any, duration_s: float,
                 config: SimReceiverConfig | None = None) -> list[tuple[float, bytes]]:
-    """``(t_s, bytes)`` for each epoch in ``[0, duration_s)`` (empty bytes during outages)."""
+    """``(t_s, bytes)`` for each epoch in ``[0, duration_s)``, each epoch in one burst (empty
+    bytes during outages). :func:`serial_stream` gives the bytes as a serial line delivers
+    them."""
     cfg = config if config is not None else SimReceiverConfig()
     fn = truth_function(truth)
     origin = _origin_of(truth, cfg.origin_llh)
@@ -347,11 +504,45 @@ def nmea_stream(truth: Any, duration_s: float,
     out = []
     for k in range(math.ceil(duration_s * cfg.rate_hz - 1e-9)):
         t = k / cfg.rate_hz
-        sentences = _epoch_sentences(k, fn, cfg, origin, st)
-        data = b"" if _in(cfg.outages, t) else ("\r\n".join(sentences) + "\r\n").encode()
-        if data and cfg.inject_ubx:
-            data += _ubx_frame(k)
-        out.append((t, data))
+        data = b"".join(_epoch_bytes(k, fn, cfg, origin, st))
+        out.append((t, b"" if _in(cfg.outages, t) else data))
+    return out
+
+
+def serial_stream(truth: Any, duration_s: float, config: SimReceiverConfig | None = None,
+                  stalls: Sequence[tuple[int, int, float]] = (),
+                  chunk_bytes: int = 32) -> list[tuple[float, bytes]]:
+    """The receiver's bytes as a reader of the serial line gets them: ``(t_s, chunk)``.
+
+    Epoch k starts ``output_delay_s`` after its time k / rate_hz; each byte takes 10 bits at
+    ``config.baud`` (a receiver that cannot send an epoch within its period falls behind, as a
+    real one would); a reader gets ``chunk_bytes`` at a time (a UART FIFO / USB packet), never
+    across a sentence end. ``stalls``: ``(epoch k, after piece i, seconds)`` — the line stops for
+    that long after the i-th sentence (or frame) of epoch k (a USB or scheduler stall).
+    """
+    cfg = config if config is not None else SimReceiverConfig()
+    if cfg.baud <= 0:
+        raise ValueError("serial_stream needs config.baud > 0")
+    fn = truth_function(truth)
+    origin = _origin_of(truth, cfg.origin_llh)
+    st = _State(np.random.default_rng(cfg.seed))
+    byte_s = 10.0 / cfg.baud
+    stall = {(k, i): s for k, i, s in stalls}
+    out: list[tuple[float, bytes]] = []
+    t_line = 0.0  # when the line is free again
+    for k in range(math.ceil(duration_s * cfg.rate_hz - 1e-9)):
+        t_epoch = k / cfg.rate_hz
+        pieces = _epoch_bytes(k, fn, cfg, origin, st)
+        if _in(cfg.outages, t_epoch):
+            continue
+        t = max(t_line, t_epoch + cfg.output_delay_s)
+        for i, piece in enumerate(pieces):
+            for j in range(0, len(piece), chunk_bytes):
+                part = piece[j:j + chunk_bytes]
+                t += len(part) * byte_s
+                out.append((t, part))
+            t += stall.get((k, i), 0.0)
+        t_line = t
     return out
 
 
@@ -506,19 +697,35 @@ class SimReceiver:
         # A start time in the past: skip the epochs that are already due (a receiver that was
         # switched on earlier), keep the simulated time aligned.
         k = max(0, math.ceil((time.monotonic() - t0) * cfg.rate_hz - 1e-9))
+        line_free = 0.0
         while True:
             delay = t0 + k / cfg.rate_hz - time.monotonic()
             if self._stop.wait(timeout=max(0.0, delay)):
                 return
             t = k / cfg.rate_hz
-            sentences = _epoch_sentences(k, self._truth, cfg, self.origin_llh, self._state)
+            pieces = _epoch_bytes(k, self._truth, cfg, self.origin_llh, self._state)
             if not _in(cfg.outages, t):
-                data = ("\r\n".join(sentences) + "\r\n").encode()
-                if cfg.inject_ubx:
-                    data += _ubx_frame(k)
-                self._write(data)
+                if cfg.baud > 0:
+                    start = max(line_free, t0 + t + cfg.output_delay_s)
+                    line_free = self._write_paced(pieces, start)
+                    if line_free < 0:
+                        return
+                else:
+                    self._write(b"".join(pieces))
                 self.epochs_written += 1
             k += 1
+
+    def _write_paced(self, pieces: list[bytes], start: float) -> float:
+        """Write piece by piece, each when its last byte would have left the wire at the baud
+        rate; returns when the line is free (−1 when stopped)."""
+        byte_s = 10.0 / self.config.baud
+        t = start
+        for piece in pieces:
+            t += len(piece) * byte_s
+            if self._stop.wait(timeout=max(0.0, t - time.monotonic())):
+                return -1.0
+            self._write(piece)
+        return t
 
 
 def start_sim_receiver(truth: Any, link: str | os.PathLike[str] | None = None,
@@ -535,3 +742,24 @@ def start_sim_receiver(truth: Any, link: str | os.PathLike[str] | None = None,
         rx.close()
         raise
     return rx, path
+
+
+def replay_serial(chunks: Sequence[tuple[float, bytes]], decoder: Any,
+                  poll_period_s: float = 0.02, tail_s: float = 2.0) -> list[tuple[float, Any]]:
+    """Feed timed chunks (:func:`serial_stream`) to a ``GpsStreamDecoder`` the way ``gps_node``
+    does — bytes at their arrival time, ``poll`` every ``poll_period_s`` in between — with no
+    real waiting. Returns ``(t_s when published, fix)``; times are seconds of the stream."""
+    out: list[tuple[float, Any]] = []
+    s = 1_000_000_000
+    t_poll = 0.0
+    for t, data in chunks:
+        while t_poll < t:
+            out += [(t_poll, f) for f in decoder.poll(round(t_poll * s))]
+            t_poll += poll_period_s
+        out += [(t, f) for f in decoder.feed(data, round(t * s))]
+    end = (chunks[-1][0] if chunks else 0.0) + tail_s
+    while t_poll < end:
+        out += [(t_poll, f) for f in decoder.poll(round(t_poll * s))]
+        t_poll += poll_period_s
+    out += [(end, f) for f in decoder.flush()]
+    return out

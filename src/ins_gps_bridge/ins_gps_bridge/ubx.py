@@ -43,17 +43,17 @@ _FIX_TYPES = (2, 3, 4)
 
 
 def _status(pvt: Any) -> FixStatus:
-    if not getattr(pvt, "gnssFixOk", 0) or pvt.fixType not in _FIX_TYPES:
+    if not getattr(pvt, "gnssFixOk", False) or pvt.fixType not in _FIX_TYPES:
         return FixStatus.NO_FIX
     if getattr(pvt, "carrSoln", 0) in (1, 2):
         return FixStatus.GBAS_FIX
-    if getattr(pvt, "diffSoln", 0):
+    if getattr(pvt, "diffSoln", False):
         return FixStatus.SBAS_FIX
     return FixStatus.FIX
 
 
 def _position_cov(pvt: Any, cov: Any) -> tuple[tuple[float, ...], CovarianceType]:
-    if cov is not None and getattr(cov, "posCovValid", 0):
+    if cov is not None and getattr(cov, "posCovValid", False):
         nn, ne, nd = cov.posCovNN, cov.posCovNE, cov.posCovND
         ee, ed, dd = cov.posCovEE, cov.posCovED, cov.posCovDD
         # ENU from NED: e = E, n = N, u = −D.
@@ -65,7 +65,7 @@ def _position_cov(pvt: Any, cov: Any) -> tuple[tuple[float, ...], CovarianceType
 def _velocity(pvt: Any, cov: Any) -> tuple[tuple[float, float, float],
                                             tuple[float, float, float]]:
     vel = (pvt.velE / 1000.0, pvt.velN / 1000.0, -pvt.velD / 1000.0)
-    if cov is not None and getattr(cov, "velCovValid", 0):
+    if cov is not None and getattr(cov, "velCovValid", False):
         return vel, (float(cov.velCovEE), float(cov.velCovNN), float(cov.velCovDD))
     s = (pvt.sAcc / 1000.0) ** 2
     return vel, (s, s, s)
@@ -120,7 +120,7 @@ class UbxInterpreter:
     def feed_frame(self, frame: bytes, rx_t_ns: int) -> list[GpsFix]:
         try:
             msg = UBXReader.parse(frame)
-        except Exception as exc:  # noqa: BLE001 - pyubx2 raises several types for bad payloads
+        except Exception as exc:  # pyubx2 raises several types for bad payloads
             self.counters.ubx_unused += 1
             if len(self.problems) < 1000:
                 self.problems.append(Problem("ubx_unused", f"UBX frame not decoded: {exc}"))
