@@ -81,24 +81,29 @@ def test_node_publishes_fixes_matching_truth(ros: RosHarness,
     assert ros.spin_until(lambda: len(probe.time) >= 20, timeout_s=15.0)
     cfg = rx.config
     start_ns = int(cfg.start_utc.timestamp() * S)
-    fixes = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in probe.fix}
+    times = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in probe.time}
     vels = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in probe.vel}
+    assert len({(m.header.stamp.sec, m.header.stamp.nanosec) for m in probe.fix}) == len(
+        probe.fix)  # one fix per epoch
     checked = no_fix = 0
     fractions = set()
-    for tr in probe.time:
-        key = (tr.header.stamp.sec, tr.header.stamp.nanosec)
-        fix = fixes[key]  # one fix and one time reference per epoch, same stamp
+    for fix in probe.fix:
+        key = (fix.header.stamp.sec, fix.header.stamp.nanosec)
         assert fix.header.frame_id == "gps_antenna"
+        if fix.status.status == -1:
+            assert math.isnan(fix.latitude) and math.isnan(fix.altitude)
+            assert key not in vels
+            # Issue 13: no time reference from an epoch whose time the receiver does not vouch
+            # for (before, every epoch with a date gave one).
+            assert key not in times
+            no_fix += 1
+            continue
+        tr = times[key]  # one fix and one time reference per epoch, same stamp
         t_utc_ns = tr.time_ref.sec * S + tr.time_ref.nanosec
         fractions.add(tr.time_ref.nanosec)
         t = (t_utc_ns - start_ns) / S  # simulated time of this epoch, from the receiver
         assert abs(t * cfg.rate_hz - round(t * cfg.rate_hz)) < 1e-6
-        if 2.0 <= t < 3.0:
-            assert fix.status.status == -1
-            assert math.isnan(fix.latitude) and math.isnan(fix.altitude)
-            assert key not in vels
-            no_fix += 1
-            continue
+        assert not 2.0 <= t < 3.0
         assert fix.status.status == 0 and fix.status.service == 3  # GPS + GLONASS
         assert fix.position_covariance_type == 2  # GST: DIAGONAL_KNOWN
         enu = geodetic_to_enu(fix.latitude, fix.longitude, fix.altitude, cfg.origin_llh)
@@ -172,6 +177,7 @@ def test_node_counts_bad_input_and_keeps_good_sentences(
     ({"port": " "}, "'port' is empty"),
     ({"reconnect_min_s": 2.0, "reconnect_max_s": 1.0}, "reconnect_max_s"),
     ({"uere_m": -1.0}, "uere_m"),
+    ({"geoid_model": "egm84"}, "'geoid_model' = 'egm84' is not one of"),
 ])
 def test_bad_parameters_stop_the_node_with_one_line(ros: RosHarness, params: dict[str, Any],
                                                     fragment: str) -> None:
@@ -180,23 +186,35 @@ def test_bad_parameters_stop_the_node_with_one_line(ros: RosHarness, params: dic
     assert fragment in str(ei.value) and "\n" not in str(ei.value)
 
 
-def test_receiver_without_fix_for_a_long_time(ros: RosHarness, tmp_path: Path) -> None:
-    """No fix at all: every epoch is published as NO_FIX with NaN (never 0, 0), the time
-    reference still comes from the receiver, and /diagnostics warns."""
-    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=5.0, style="ublox6", baud=BAUD,
-                                              no_fix_periods=((0.0, 1e9),)))
+@pytest.mark.parametrize("allow_invalid", [False, True])
+def test_receiver_without_fix_for_a_long_time(ros: RosHarness, tmp_path: Path,
+                                              allow_invalid: bool) -> None:
+    """No fix at all (a cold start: placeholder latitude, battery clock in 1999): every epoch
+    is published as NO_FIX with NaN (never 0, 0) and /diagnostics warns. The receiver's time
+    is not valid, so gps/time_reference stays silent unless time_ref_allow_invalid is set
+    (issue 13 changed this expectation: it used to be published)."""
+    rx = SimReceiver(TRUTH, SimReceiverConfig(
+        rate_hz=5.0, style="ublox6", baud=BAUD, no_fix_periods=((0.0, 1e9),),
+        cold_start_placeholder=True, cold_start_date=datetime(1999, 8, 21, tzinfo=UTC)))
     try:
         port = rx.open_pty(tmp_path / "ttyGPS")
         rx.start()
         probe = Probe(ros)
-        make_node(ros, port=port, diagnostics_period_s=0.2)
+        make_node(ros, port=port, diagnostics_period_s=0.2, time_ref_allow_invalid=allow_invalid)
         assert ros.spin_until(lambda: len(probe.fix) >= 5 and len(probe.diag) >= 2, 10.0)
         assert all(m.status.status == -1 and math.isnan(m.latitude)
                    and math.isnan(m.longitude) and math.isnan(m.altitude) for m in probe.fix)
-        assert probe.vel == [] and len(probe.time) >= 4
+        assert probe.vel == []
         d = probe.last_diag()
         assert d["_level"] == "1" and d["_message"].startswith("no fix for")
         assert d["fix_status"] == "NO_FIX" and int(d["no_fix_epochs"]) >= 3
+        assert int(d["placeholder_positions"]) >= 3 and int(d["field_errors"]) == 0
+        assert d["time_valid"] == "False"
+        if allow_invalid:
+            assert len(probe.time) >= 4
+            assert datetime.fromtimestamp(probe.time[-1].time_ref.sec, UTC).year == 1999
+        else:
+            assert probe.time == [] and int(d["time_references_held"]) >= 4
     finally:
         rx.close()
 

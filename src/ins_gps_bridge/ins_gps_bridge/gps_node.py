@@ -1,11 +1,16 @@
-"""``gps_node``: NMEA from a serial port to ``gps/fix``, ``gps/vel``, ``gps/time_reference``.
+"""``gps_node``: NMEA / UBX from a serial port to ``gps/fix``, ``gps/vel``,
+``gps/time_reference``.
 
 A thin node: a :class:`~ins_gps_bridge.serial_source.SerialSource` thread reads the port and
 queues raw chunks with their receive time (ROS clock); a timer drains the queue through the pure
 :class:`~ins_gps_bridge.nmea.GpsStreamDecoder` and publishes one message set per receiver epoch,
 so the executor always spins (parameter services answer even when the port is gone). Header
-stamps are the receive time of the epoch's first sentence; ``gps/time_reference.time_ref`` is
-the receiver's UTC. Bad input is counted on ``/diagnostics`` with throttled log warnings.
+stamps are the receive time of the epoch's first byte; ``gps/time_reference.time_ref`` is the
+receiver's UTC, published only when the receiver vouches for it (``time_ref_allow_invalid``
+publishes it anyway). Bad input is counted on ``/diagnostics`` with throttled log warnings; the
+geoid model used for receivers without a geoid separation and the learned epoch structure are
+shown there too. With ``ubx_configure`` the node sends UBX-CFG-VALSET at each connect (u-blox
+generation 9+: measurement rate, NAV-PVT and NAV-COV on UART1 and USB).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from ins_common.ros.params import Param, declare_parameters
 from ins_common.ros.qos import depth_for, reliable
 from ins_common.ros.runner import run_node
 from ins_common.ros.stamps import ns_to_stamp
+from ins_gps_bridge.geoid import GEOID_MODELS
 from ins_gps_bridge.nmea import (
     UNKNOWN_VARIANCE,
     GpsFix,
@@ -32,6 +38,7 @@ from ins_gps_bridge.nmea import (
     WarningThrottle,
 )
 from ins_gps_bridge.serial_source import SerialSource
+from ins_gps_bridge.ubx import ubx_config_frames
 
 __all__ = ["BAUD_RATES", "PARAMS", "GpsNode", "auto_epoch_gap_s", "main"]
 
@@ -61,12 +68,18 @@ PARAMS: list[Param] = [
     Param("warn_throttle_s", float, "at most one warning per kind per period, s",
           min=0.0, max=3600.0),
     Param("time_ref_source", str, "TimeReference.source"),
+    Param("time_ref_allow_invalid", bool,
+          "publish gps/time_reference also when the receiver's time is not valid"),
+    Param("geoid_model", str, "geoid separation for receivers that omit it: egm2008 or none"),
+    Param("ubx_configure", bool, "send UBX-CFG-VALSET (rate, NAV-PVT, NAV-COV) at connect"),
+    Param("ubx_rate_hz", float, "navigation rate set by ubx_configure, Hz", min=0.1, max=25.0),
 ]
 
 
 def auto_epoch_gap_s(baud: int) -> float:
-    """Twice the time of one 82-character NMEA line (10 bits a character), at least 50 ms."""
-    return max(0.05, 2.0 * 82 * 10 / baud)
+    """The quiet gap until the receiver's epoch structure is learned: 0.25 s (above the
+    150 ms stalls of a USB adapter or a loaded scheduler), at least four 32-byte reads."""
+    return max(0.25, 4 * 32 * 10 / baud)
 
 
 class GpsNode(Node):
@@ -82,6 +95,9 @@ class GpsNode(Node):
         if p["baud"] not in BAUD_RATES:
             raise ConfigError(f"parameter 'baud' = {p['baud']} is not one of: "
                               + ", ".join(map(str, BAUD_RATES)))
+        if p["geoid_model"] not in GEOID_MODELS:
+            raise ConfigError(f"parameter 'geoid_model' = {p['geoid_model']!r} is not one of: "
+                              + ", ".join(GEOID_MODELS))
         if p["reconnect_max_s"] < p["reconnect_min_s"]:
             raise ConfigError(f"parameter 'reconnect_max_s' = {p['reconnect_max_s']} is below "
                               f"reconnect_min_s = {p['reconnect_min_s']}")
@@ -91,7 +107,7 @@ class GpsNode(Node):
             uere_m=p["uere_m"], vdop_fallback_factor=p["vdop_fallback_factor"],
             velocity_stddev_m_s=p["velocity_stddev_m_s"],
             course_min_speed_m_s=p["course_min_speed_m_s"], epoch_gap_s=gap,
-            max_line_length=p["max_line_length"]))
+            max_line_length=p["max_line_length"], geoid_model=p["geoid_model"]))
         self._frame_id: str = p["frame_id"]
         self._throttle = WarningThrottle(p["warn_throttle_s"])
         qos = reliable(depth_for(20.0))
@@ -105,14 +121,17 @@ class GpsNode(Node):
         self._started_ns = self._last_data_ns
         self._published = 0
         self._no_fix_warned = False
+        self._time_refs_held = 0
+        on_connect = ubx_config_frames(p["ubx_rate_hz"]) if p["ubx_configure"] else b""
         self._source = SerialSource(
             p["port"], p["baud"], clock=self._now_ns, backoff_min_s=p["reconnect_min_s"],
-            backoff_max_s=p["reconnect_max_s"])
+            backoff_max_s=p["reconnect_max_s"], on_connect=on_connect)
         self._poll_timer = self.create_timer(p["poll_period_s"], self._poll)
         self._diag_timer = self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
         self._source.start()
         self.get_logger().info(
-            f"reading NMEA from {p['port']} at {p['baud']} baud (epoch gap {gap:.3f} s)")
+            f"reading NMEA/UBX from {p['port']} at {p['baud']} baud (initial epoch gap "
+            f"{gap:.3f} s; geoid: {self.decoder.interpreter.geoid.description})")
 
     def _now_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)
@@ -174,7 +193,10 @@ class GpsNode(Node):
             cov[21] = cov[28] = cov[35] = UNKNOWN_VARIANCE  # angular rates: not measured
             vel.twist.covariance = cov
             self._vel_pub.publish(vel)
-        if fix.utc_t_ns is not None:
+        if fix.utc_t_ns is not None and not (fix.time_valid
+                                             or self.params["time_ref_allow_invalid"]):
+            self._time_refs_held += 1
+        elif fix.utc_t_ns is not None:
             tr = TimeReference()
             tr.header.stamp = stamp
             tr.header.frame_id = self._frame_id
@@ -182,27 +204,35 @@ class GpsNode(Node):
             tr.source = self.params["time_ref_source"]
             self._time_pub.publish(tr)
 
-    def _publish_diagnostics(self) -> None:
+    def _status_line(self, now: int) -> tuple[int, str]:
         assert self._source is not None
-        now = self._now_ns()
         st = self._source.status()
         c = self.decoder.counters
-        level, message = OK, "fix"
         fix = self._last_fix
         since_fix_s = (now - (self._last_fix_ns if self._last_fix_ns is not None
                               else self._started_ns)) / 1e9
         silent_s = (now - self._last_data_ns) / 1e9
         if not st.connected:
-            level, message = ERROR, f"serial port {st.port} not open: {st.last_error}"
-        elif silent_s > self.params["data_timeout_s"]:
-            level, message = WARN, f"no data from {st.port} for {silent_s:.0f} s"
-        elif fix is None or not fix.has_fix:
-            level, message = WARN, f"no fix for {since_fix_s:.0f} s"
+            return ERROR, f"serial port {st.port} not open: {st.last_error}"
+        if silent_s > self.params["data_timeout_s"]:
+            return WARN, f"no data from {st.port} for {silent_s:.0f} s"
+        if fix is None or not fix.has_fix:
             if since_fix_s > 60.0 and not self._no_fix_warned:
                 self.get_logger().warning(f"no GPS fix for {since_fix_s:.0f} s")
                 self._no_fix_warned = True
-        elif c.rejected or c.truncated or c.non_ascii or c.overlong:
-            message = "fix (bad input seen; see counters)"
+            return WARN, f"no fix for {since_fix_s:.0f} s"
+        if c.rejected or c.truncated or c.non_ascii or c.overlong:
+            return OK, "fix (bad input seen; see counters)"
+        return OK, "fix"
+
+    def _publish_diagnostics(self) -> None:
+        assert self._source is not None
+        now = self._now_ns()
+        st = self._source.status()
+        level, message = self._status_line(now)
+        fix = self._last_fix
+        since_fix_s = (now - (self._last_fix_ns if self._last_fix_ns is not None
+                              else self._started_ns)) / 1e9
         values: dict[str, object] = {
             "port": st.port, "baud": self.params["baud"], "connected": st.connected,
             "connects": st.connects, "disconnects": st.disconnects,
@@ -210,13 +240,19 @@ class GpsNode(Node):
             "bytes_read": st.bytes_read, "queue_overflows": self._source.dropped_chunks,
             "messages_published": self._published,
             "fix_status": _STATUS_NAMES.get(int(fix.status), "?") if fix else "none",
+            "fix_source": fix.source if fix else "-",
             "satellites": (fix.num_sats if fix and fix.num_sats is not None else "-"),
             "hdop": (f"{fix.hdop:.2f}" if fix and fix.hdop is not None else "-"),
             "seconds_since_fix": f"{since_fix_s:.1f}",
-            "seconds_since_data": f"{silent_s:.1f}",
+            "seconds_since_data": f"{(now - self._last_data_ns) / 1e9:.1f}",
             "last_sentences": ",".join(fix.sentence_types) if fix else "-",
+            "time_valid": fix.time_valid if fix else "-",
+            "time_references_held": self._time_refs_held,
+            "geoid_model": self.decoder.interpreter.geoid.description,
+            "ubx_configure": self.params["ubx_configure"],
         }
-        values.update(c.as_dict())
+        values.update(self.decoder.interpreter.clock.learned())
+        values.update(self.decoder.counters.as_dict())
         self._diag.publish(level, message, values)
 
 

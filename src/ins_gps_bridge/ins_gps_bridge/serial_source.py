@@ -4,7 +4,9 @@
 (``read(max(1, in_waiting))`` with a short timeout, so the thread notices a stop request
 quickly) and hands ``(rx_t_ns, bytes)`` chunks to a thread-safe queue that the owner drains
 without blocking (e.g. from a ROS timer). Lines are *not* reassembled here: chunks are raw bytes,
-the :class:`ins_gps_bridge.nmea.NmeaFramer` reassembles sentences split across reads.
+the :class:`ins_gps_bridge.framing.NmeaFramer` reassembles sentences split across reads.
+``on_connect`` bytes (a receiver configuration, e.g. UBX-CFG-VALSET) are written after every
+successful open.
 
 When the port cannot be opened or disappears (USB adapter unplugged, pty closed), the error is
 recorded (``SerialException``, ``OSError`` or ``termios.error``, whichever pyserial lets through)
@@ -58,6 +60,7 @@ class SerialSource:
         backoff_max_s: float = 8.0,
         read_timeout_s: float = 0.05,
         max_queue_chunks: int = 10000,
+        on_connect: bytes = b"",
     ) -> None:
         if backoff_min_s <= 0 or backoff_max_s < backoff_min_s:
             raise ValueError("need 0 < backoff_min_s <= backoff_max_s")
@@ -81,6 +84,7 @@ class SerialSource:
         self._last_error = ""
         self._backoff = backoff_min_s
         self._events: list[str] = []
+        self.on_connect = on_connect  # written to the port after every successful open
 
     # -- control ------------------------------------------------------------------------------
 
@@ -156,6 +160,12 @@ class SerialSource:
             self._backoff = self.backoff_min_s
             self._failed_opens = 0
         self._event(f"serial port {self.port} open at {self.baud} baud")
+        if self.on_connect:
+            try:
+                ser.write(self.on_connect)
+                self._event(f"sent {len(self.on_connect)} configuration bytes to {self.port}")
+            except SERIAL_ERRORS as exc:
+                self._event(f"cannot configure the receiver on {self.port}: {_one_line(exc)}")
         return True
 
     def _close_port(self) -> None:

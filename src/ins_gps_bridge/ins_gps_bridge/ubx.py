@@ -37,7 +37,7 @@ from ins_gps_bridge.fix import (
     diag3,
 )
 
-__all__ = ["UbxInterpreter", "pvt_fix"]
+__all__ = ["UbxInterpreter", "pvt_fix", "ubx_config_frames"]
 
 _FIX_TYPES = (2, 3, 4)
 
@@ -168,3 +168,14 @@ class UbxInterpreter:
         if not fix.time_valid:
             c.time_not_valid += 1
         return [fix]
+
+
+def ubx_config_frames(rate_hz: float) -> bytes:
+    """UBX-CFG-VALSET (RAM layer; u-blox generation 9 and later): measurement period
+    1 / ``rate_hz``, NAV-PVT and NAV-COV once per epoch on UART1 and USB."""
+    from pyubx2 import SET_LAYER_RAM, TXN_NONE, UBXMessage
+
+    items = [("CFG_RATE_MEAS", round(1000.0 / rate_hz))]
+    for port in ("UART1", "USB"):
+        items += [(f"CFG_MSGOUT_UBX_NAV_PVT_{port}", 1), (f"CFG_MSGOUT_UBX_NAV_COV_{port}", 1)]
+    return bytes(UBXMessage.config_set(SET_LAYER_RAM, TXN_NONE, items).serialize())
