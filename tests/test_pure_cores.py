@@ -12,7 +12,7 @@ from pathlib import Path
 from harness import repo_root
 
 PACKAGES = ["ins_common", "ins_sim", "ins_daq_driver", "ins_gps_bridge", "ins_nav_core",
-            "ins_bag", "ins_bringup"]
+            "ins_bag", "ins_bringup", "ins_calib"]
 # Modules that are allowed to speak ROS: the nodes and the thin adapters around them.
 ROS_ADAPTERS = [
     "ins_common.ros", "ins_common.ros.*",

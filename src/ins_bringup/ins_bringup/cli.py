@@ -28,6 +28,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "info": ("ins_bag.info", "topics, types, counts, rates, duration of a bag"),
     "recover": ("ins_bag.recover", "rewrite a bag cut short as a clean, indexed file"),
     "replay": ("ins_nav_core.replay", "run the navigation offline over a bag, write its outputs"),
+    "calibrate": ("ins_calib.calibrate", "calibrate accelerometers, gyros, temperature from a bag"),
+    "allan": ("ins_calib.allan_cli", "Allan deviation and noise terms of a static recording"),
+    "simulate": ("ins_calib.simulate", "write a recording of the simulated board offline"),
 }
 
 
