@@ -47,8 +47,8 @@ from rclpy.utilities import get_default_context
 
 from ins_common.errors import ConfigError, InsError
 
-__all__ = ["STOP_SIGNALS", "StopSignals", "rcl_error_line", "ros_context", "run_node",
-           "shutdown_executor", "spin_until_stopped"]
+__all__ = ["STOP_SIGNALS", "StopSignals", "check_ros_args", "rcl_error_line", "ros_context",
+           "run_node", "shutdown_executor", "spin_until_stopped"]
 
 #: The signals that stop every executable of the project cleanly.
 STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -144,9 +144,45 @@ def rcl_error_line(exc: BaseException) -> str:
     return text.strip().rstrip(",")
 
 
+def check_ros_args(args: Sequence[str]) -> None:
+    """The ``--ros-args`` mistakes rcl reports badly, as one :class:`ConfigError` line: a
+    ``--params-file`` that is missing, not YAML or not a mapping, and a ``-p`` rule without a
+    value (rcl cannot parse ``-p name:=``; an empty string is ``-p "name:=''"``)."""
+    import yaml
+
+    inside = False
+    it = iter(args)
+    for a in it:
+        if a == "--ros-args":
+            inside = True
+        elif a == "--":
+            inside = False
+        elif inside and a == "--params-file":
+            path = next(it, "")
+            try:
+                with open(path, encoding="utf-8") as fh:
+                    data = yaml.safe_load(fh)
+            except OSError as exc:
+                raise ConfigError(f"--params-file {path!r}: {exc.strerror or exc}") from None
+            except yaml.YAMLError as exc:
+                raise ConfigError(f"--params-file {path}: not valid YAML: "
+                                  f"{' '.join(str(exc).split())}") from None
+            if not isinstance(data, dict):
+                raise ConfigError(f"--params-file {path}: expected a mapping of node names to "
+                                  "ros__parameters")
+        elif inside and a in ("-p", "--param"):
+            rule = next(it, "")
+            name, sep, value = rule.partition(":=")
+            if not sep or not name or not value:
+                raise ConfigError(f"{a} {rule!r}: expected NAME:=VALUE (an empty string is "
+                                  f"written {name or 'NAME'}:=\'\')")
+
+
 def _init(args: Sequence[str] | None, context: Context | None) -> None:
     from rclpy._rclpy_pybind11 import RCLError
 
+    if args is not None:
+        check_ros_args(args)
     try:
         rclpy.init(args=list(args) if args is not None else None, context=context,
                    signal_handler_options=SignalHandlerOptions.NO)
