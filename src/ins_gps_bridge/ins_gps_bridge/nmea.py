@@ -534,7 +534,7 @@ class GpsStreamDecoder:
     def poll(self, now_ns: int) -> list[GpsFix]:
         out = self._nmea(self.interpreter.poll(now_ns), now_ns)
         if self.interpreter.clock.quiet_since_ns(now_ns) > self.interpreter.clock.gap_ns():
-            out += self.ubx.flush()
+            out += self.ubx.poll_quiet()
             if self.framer.pending:
                 out += self._feed_flushed(now_ns)
         return out

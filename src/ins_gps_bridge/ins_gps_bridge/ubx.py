@@ -1,8 +1,9 @@
 """u-blox UBX: NAV-PVT (+ NAV-COV) frames -> :class:`GpsFix`, decoded with ``pyubx2`` (pure).
 
 One UBX navigation epoch is the NAV-PVT and NAV-COV of one ``iTOW`` (GPS time of week, ms).
-The epoch is complete at the NAV-COV of the NAV-PVT's iTOW, or at once after NAV-PVT for a
-receiver that has sent no NAV-COV so far; a frame with another iTOW or quiet closes it too.
+The epoch is complete at the NAV-COV of the NAV-PVT's iTOW; a receiver whose first epoch ended
+(next NAV-PVT or quiet line) without a NAV-COV is taken to send NAV-PVT alone, and its later
+epochs are complete at their NAV-PVT.
 
 From NAV-PVT (u-blox interface description; pyubx2 applies the scalings):
 
@@ -114,7 +115,7 @@ class UbxInterpreter:
         self._pvt: Any = None
         self._pvt_rx_ns = 0
         self._cov: Any = None  # NAV-COV of the open epoch (may come before its NAV-PVT)
-        self._cov_seen = False
+        self._expect_cov: bool | None = None  # does this receiver send NAV-COV? (learned)
         self.last_pvt_rx_ns: int | None = None
 
     def feed_frame(self, frame: bytes, rx_t_ns: int) -> list[GpsFix]:
@@ -134,23 +135,32 @@ class UbxInterpreter:
         return []
 
     def _on_pvt(self, msg: Any, rx_t_ns: int) -> list[GpsFix]:
-        out = self.flush() if self._pvt is not None else []
+        out = self._close(cov_missing=True) if self._pvt is not None else []
         if self._cov is not None and self._cov.iTOW != msg.iTOW:
             self._cov = None
         self._pvt, self._pvt_rx_ns = msg, rx_t_ns
         self.last_pvt_rx_ns = rx_t_ns
-        if self._cov is not None or not self._cov_seen:
+        if self._cov is not None or self._expect_cov is False:
             out += self.flush()
         return out
 
     def _on_cov(self, msg: Any) -> list[GpsFix]:
-        self._cov_seen = True
+        self._expect_cov = True
         if self._pvt is not None and self._pvt.iTOW == msg.iTOW:
             self._cov = msg
             return self.flush()
-        out = self.flush() if self._pvt is not None else []
+        out = self._close(cov_missing=True) if self._pvt is not None else []
         self._cov = msg
         return out
+
+    def _close(self, cov_missing: bool) -> list[GpsFix]:
+        if cov_missing and self._expect_cov is None:
+            self._expect_cov = False  # this receiver sends NAV-PVT alone
+        return self.flush()
+
+    def poll_quiet(self) -> list[GpsFix]:
+        """The line is quiet: close an epoch still waiting for its NAV-COV."""
+        return self._close(cov_missing=True) if self._pvt is not None else []
 
     def flush(self) -> list[GpsFix]:
         """Close the open epoch (quiet line, end of stream, or the epoch is complete)."""
