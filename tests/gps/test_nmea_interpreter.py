@@ -347,3 +347,76 @@ def test_warning_throttle_limits_per_kind() -> None:
     assert th.filter(p[:1], 5 * S) == []
     lines = th.filter(p[:1], 11 * S)
     assert len(lines) == 1 and "+3 more" in lines[0]
+
+
+# -- Receiver variants (issue 13) ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("gsa", [
+    "GNGSA,A,3,02,05,,,,,,,,,,,1.7,0.9,1.4,1,X",  # a field of its own after the system ID
+    "GNGSA,A,3,02,05,,,,,,,,,,,1.7,0.9,1.4,X",  # a system ID that is not one
+    "GPGSA,A,3,02,05,12,15,20,25,29,31,33,35,37,39,41,43,1.7,0.9,1.4",  # 14 satellite slots
+    "GNGSA,A,3,02,05,12,15,20,25,29,31,33,35,37,39,41,43,1.7,0.9,1.4,1",
+])
+def test_gsa_variants_keep_their_dops(gsa: str) -> None:
+    fixes, dec = decode([GGA, gsa], InterpreterConfig(uere_m=2.0))
+    assert len(fixes) == 1 and fixes[0].vdop == pytest.approx(1.4)
+    assert fixes[0].position_cov_enu_m2[8] == pytest.approx((1.4 * 2.0) ** 2)
+    assert dec.counters.field_errors == 0 and dec.counters.gsa_variants == 1
+
+
+def test_cold_start_placeholder_latitude_gives_a_no_fix_message() -> None:
+    fixes, dec = decode(["GPGGA,000012.00,8960.0000,N,00000.0000,E,0,00,99.9,0.0,M,0.0,M,,",
+                         "GPRMC,000012.00,V,8960.0000,N,00000.0000,E,,,220899,,,N"])
+    assert len(fixes) == 1
+    f = fixes[0]
+    assert f.status == FixStatus.NO_FIX and math.isnan(f.lat_deg) and math.isnan(f.alt_m)
+    assert dec.counters.field_errors == 0 and dec.counters.placeholder_positions == 1
+    # The same placeholder with a fix claimed is an error, as before.
+    _, dec = decode(["GPGGA,000012.00,8960.0000,N,00000.0000,E,1,05,1.0,0.0,M,0.0,M,,"])
+    assert dec.counters.field_errors == 1
+
+
+def test_time_of_an_invalid_rmc_is_not_valid_and_its_date_is_not_carried() -> None:
+    fixes, dec = decode([
+        "GPRMC,120000.00,V,,,,,,,220899,,,N",  # cold start: battery clock in 1999
+        "GPGGA,120001.00,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,",  # fix, no date
+        "GPRMC,120002.00,A,4807.038,N,01131.000,E,0.0,,150626,,,A",
+        "GPGGA,120003.00,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,"])
+    assert [f.time_valid for f in fixes] == [False, False, True, True]
+    assert fixes[0].utc_t_ns == posix_ns(1999, 8, 22, 12, 0, 0)
+    assert fixes[1].utc_t_ns is None  # 1999 was not carried over
+    assert fixes[3].utc_t_ns == posix_ns(2026, 6, 15, 12, 0, 3)
+    assert dec.counters.time_not_valid == 1 and dec.counters.no_date == 1
+
+
+def test_repeated_type_of_another_talker_does_not_split_the_epoch() -> None:
+    fixes, _ = decode([GGA, GGA.replace("GPGGA", "GLGGA").replace(",08,", ",05,"),
+                       RMC_23, RMC_23.replace("GPRMC", "GLRMC")])
+    assert len(fixes) == 1 and fixes[0].num_sats == 13
+    assert fixes[0].service == Service.GPS | Service.GLONASS
+
+
+def test_a_stall_inside_an_epoch_does_not_split_it() -> None:
+    """Sentences 10 ms apart, then 200 ms of silence inside the epoch (the 0.25 s gap holds),
+    then the rest: one fix with everything."""
+    dec = GpsStreamDecoder()
+    out: list[GpsFix] = []
+    t = T0
+    for b in [RMC_23, GGA, "GPGSV,1,1,01,02,61,048,44",
+              "GPGST,123519.00,1.2,0.8,0.6,45.0,0.7,0.5,1.5"]:
+        out += dec.poll(t)
+        out += dec.feed((with_checksum(b) + "\r\n").encode(), t)
+        t += 10_000_000 if "GSV" not in b else 200_000_000
+        out += dec.poll(t - 1)
+    out += dec.poll(t + 400_000_000)
+    assert len(out) == 1 and out[0].cov_type == CovarianceType.DIAGONAL_KNOWN
+    assert out[0].vel_enu_m_s is not None
+
+
+def test_sentences_of_a_published_epoch_are_counted_not_published_again() -> None:
+    it = NmeaInterpreter(InterpreterConfig(epoch_gap_s=0.1))
+    assert it.feed_line(with_checksum(GGA), T0) == []
+    assert len(it.poll(T0 + 200_000_000)) == 1  # closed by quiet
+    assert it.feed_line(with_checksum(RMC_23), T0 + 300_000_000) == []  # same time: late
+    assert it.flush() == [] and it.counters.late_sentences == 1
