@@ -22,8 +22,9 @@ Time origin: ``t0`` is the ROS time at start, or, for the simulated board,
 seconds), sample n is stamped ``sim_start_time_s + n / rate`` and is published once that time has
 come, so another simulator (the simulated GPS receiver) can run on the same timeline. A start
 time already in the past (a node that was slow to start on a loaded machine) is never refused:
-the samples due since then are published at up to ``MAX_CATCH_UP_FACTOR`` times real time, so
-the timeline and every sample are kept and the burst is bounded; the lag is logged and
+the samples due since then are published at up to ``MAX_CATCH_UP_FACTOR`` times real time (and
+at most ``MAX_CATCH_UP_BURST_S`` of them at once), so the timeline and every sample are kept and
+the burst is bounded; the lag is logged and
 ``/diagnostics`` reports ``start_lag_s`` and ``backlog_s`` (WARN while catching up).
 """
 
@@ -57,13 +58,16 @@ from ins_daq_driver.sim_truth import TruthBlock, TruthTap
 from ins_daq_driver.source import DaqBlock, DaqSource
 from ins_sim.trajectory import SCENARIOS, make_trajectory
 
-__all__ = ["MAX_CATCH_UP_FACTOR", "MAX_START_LAG_S", "PARAMS", "DaqNode", "main"]
+__all__ = ["MAX_CATCH_UP_BURST_S", "MAX_CATCH_UP_FACTOR", "MAX_START_LAG_S", "PARAMS", "DaqNode",
+           "main"]
 
 PACKAGE = "ins_daq_driver"
 #: A ``sim_start_time_s`` further in the past than this is logged as a late start, s.
 MAX_START_LAG_S = 0.5
-#: Catching up (a late start, a stalled process): at most this many times real time.
+#: Catching up (a late start, a stalled process): at most this many times real time ...
 MAX_CATCH_UP_FACTOR = 4.0
+#: ... and at most this much data at once (plus one source block), s.
+MAX_CATCH_UP_BURST_S = 1.0
 
 PARAMS: list[Param] = [
     Param("backend", str, "data source: sim (simulated board) or nidaqmx (NI card)",
@@ -286,9 +290,10 @@ class DaqNode(Node):
         self._window_count = 0
         self._closed = False
         # Read again in the same tick only while the source is catching up (a full block), and
-        # then at most MAX_CATCH_UP_FACTOR times the samples of the time since the last tick.
+        # then no faster than MAX_CATCH_UP_FACTOR x real time (see _on_tick).
         self._catch_up = max(2, 2 * math.ceil(rate * v["publish_period_s"]))
         self._last_tick = time.monotonic()
+        self._credit = 0.0
         self._start_lag_s = 0.0
         self._start_source()
         self.get_logger().info(
@@ -323,17 +328,19 @@ class DaqNode(Node):
         self.source.start(t0_ns, mono0_ns=self.source.now_ns() + (t0_ns - ros_now_ns))
 
     def _on_tick(self) -> None:
+        # A token bucket: MAX_CATCH_UP_FACTOR x real time of samples, at most
+        # MAX_CATCH_UP_BURST_S of them at once (plus one source block).
         now = time.monotonic()
-        budget = max(self._catch_up, math.ceil(
-            MAX_CATCH_UP_FACTOR * self.source.rate_hz * (now - self._last_tick)))
+        rate = self.source.rate_hz
+        self._credit = min(self._credit + MAX_CATCH_UP_FACTOR * rate * (now - self._last_tick),
+                           MAX_CATCH_UP_BURST_S * rate)
         self._last_tick = now
-        sent = 0
-        while sent < budget:
+        while self._credit > 0:
             block = self.source.read()
             if block is None:
                 return
             self._publish(block)
-            sent += len(block)
+            self._credit -= len(block)
             if len(block) < self._catch_up:
                 return
 

@@ -1,0 +1,121 @@
+"""Nothing is lost silently (issue 12): when the recorder does lose messages it says how many,
+and a simulated board that starts late (a loaded machine) is caught up, never refused.
+
+- Recorder: ``ins record --queue-depth 50`` is stopped (SIGSTOP) while 3000 messages are
+  published, so its reader history overflows. Every message is then either in the bag or
+  counted as lost (publication sequence gaps) — in the final line and in the bag's
+  ``ins_recorder`` metadata.
+- daq_node with ``sim_start_time_s`` 8 s in the past: it starts, stamps sample 0 at that time,
+  publishes every sample since then (contiguous stamps) no faster than
+  ``MAX_CATCH_UP_FACTOR`` times real time, and reports the lag on ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from harness import ProcessManager, RosHarness
+from ins_bag.reader import BagReader
+
+
+def _ns(m: Any) -> int:
+    return int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
+
+
+@pytest.mark.integration
+@pytest.mark.timeout(120)
+def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
+                                      tmp_path: Path) -> None:
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu
+
+    out = tmp_path / "lossy.mcap"
+    rec = procs.start("ins_bringup", "ins", ["record", "-o", str(out), "/acc/imu",
+                                             "--queue-depth", "50"], name="recorder")
+    node = ros.node("accounting_source")
+    pub = node.create_publisher(Imu, "/acc/imu",
+                                QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30.0), rec.output()
+    ros.spin_for(0.5)
+    sent = 0
+
+    def send(n: int) -> None:
+        nonlocal sent
+        for _ in range(n):
+            m = Imu()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(sent * 500_000, 10**9)
+            pub.publish(m)
+            sent += 1
+            if sent % 50 == 0:
+                ros.executor.spin_once(timeout_sec=0.0)
+
+    send(200)
+    ros.spin_for(1.0)
+    os.kill(rec.pid, signal.SIGSTOP)
+    try:
+        send(3000)
+        ros.spin_for(0.5)
+    finally:
+        os.kill(rec.pid, signal.SIGCONT)
+    ros.spin_for(1.5)
+    send(200)
+    ros.spin_for(1.5)
+    assert procs.stop(rec) == 0, rec.output()[-2000:]
+    text = rec.output()
+    with BagReader(out) as r:
+        recorded = r.message_counts().get("/acc/imu", 0)
+        meta = r.metadata["ins_recorder"][0]
+        stamps = np.array([m.publish_time_ns for m in r.messages(["/acc/imu"])])
+    lost = int(meta["messages_lost"])
+    assert recorded < sent, "nothing was lost: the test did not overflow the recorder"
+    assert recorded + lost == sent, (recorded, lost, sent, text[-1500:])
+    assert int(meta["sequence_gaps:/acc/imu"]) + int(meta["lost_dds:/acc/imu"]) == lost
+    assert f"LOST /acc/imu {lost}" in text
+    # what is in the bag is in order and ends with the last message sent
+    assert np.all(np.diff(stamps) > 0) and stamps[-1] == (sent - 1) * 500_000
+
+
+def test_late_simulated_start_is_caught_up_bounded(ros: RosHarness) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import Imu
+
+    from ins_common.ros.qos import reliable
+    from ins_daq_driver.daq_node import MAX_CATCH_UP_FACTOR, DaqNode
+
+    rate, lag_s = 500.0, 8.0
+    got: list[tuple[int, int]] = []  # (stamp, arrival) ns
+    diags: list[dict[str, str]] = []
+    obs = ros.node("late_observer")
+    obs.create_subscription(Imu, "imu/data_raw",
+                            lambda m: got.append((_ns(m), time.monotonic_ns())), reliable(20000))
+    obs.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: diags.extend({kv.key: kv.value for kv in s.values} | {"_msg": s.message}
+                               for s in m.status if "daq_node" in s.name), reliable(50))
+    start_s = time.time() - lag_s
+    t0_ns = round(start_s * 1e9)
+    node = DaqNode(context=ros.context, parameter_overrides=[
+        Parameter("rate_hz", value=rate), Parameter("sim_start_time_s", value=start_s),
+        Parameter("diagnostics_period_s", value=0.2)])
+    ros.add(node)
+    backlog = int(lag_s * rate)
+    assert ros.spin_until(lambda: len(got) > backlog + 2 * rate, 60.0), len(got)
+    stamps = np.array([s for s, _ in got], dtype=np.int64)
+    assert stamps[0] == t0_ns  # the common timeline is kept
+    n = np.arange(len(stamps))
+    np.testing.assert_array_equal(stamps, t0_ns + np.round(n * 1e9 / rate).astype(np.int64))
+    # the backlog was not published as one burst: at most MAX_CATCH_UP_FACTOR x real time
+    # (plus one source block), so it took at least this long (a loaded machine only adds to it)
+    took_s = (got[backlog][1] - got[0][1]) / 1e9
+    assert took_s >= (lag_s - 0.25) / MAX_CATCH_UP_FACTOR * 0.9, took_s
+    lagged = [d for d in diags if float(d.get("start_lag_s", 0)) > 0]
+    assert lagged and float(lagged[0]["start_lag_s"]) >= lag_s - 0.1
+    assert any(d["_msg"].startswith("catching up") for d in diags)
