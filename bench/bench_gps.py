@@ -1,7 +1,10 @@
-"""GPS bridge benchmarks: NMEA interpretation throughput, and epoch latency over a real pty.
+"""GPS bridge benchmarks: NMEA interpretation throughput, epoch latency over a real pty with
+the receiver writing at the serial speed, epoch assembly of every receiver style (stream time),
+and the geoid lookup.
 
 Baselines are measured in the same invocation: bare ``pynmea2.parse(line, check=True)`` over the
-same lines (what any NMEA bridge pays at least), and the line rate a receiver can send at all.
+same lines (what any NMEA bridge pays at least), the line rate a receiver can send at all, and
+the time the receiver's bytes take on the wire (the floor of any latency).
 """
 
 from __future__ import annotations
@@ -14,7 +17,15 @@ import pynmea2
 from benchcase import Figure, case
 from ins_gps_bridge.nmea import GpsStreamDecoder, InterpreterConfig
 from ins_gps_bridge.serial_source import SerialSource
-from ins_gps_bridge.sim_receiver import CircleTruth, SimReceiver, SimReceiverConfig, nmea_stream
+from ins_gps_bridge.sim_receiver import (
+    STYLES,
+    CircleTruth,
+    SimReceiver,
+    SimReceiverConfig,
+    nmea_stream,
+    replay_serial,
+    serial_stream,
+)
 
 
 def _best_of(fn: Callable[[], None], repeats: int = 5) -> float:
@@ -66,39 +77,89 @@ def bench_interpreter() -> list[Figure]:
 
 @case("gps_pty_latency")
 def bench_pty_latency() -> list[Figure]:
-    """Time from writing an epoch to the pty to its fix (pyserial reader + epoch gap)."""
-    rx = SimReceiver(CircleTruth(), SimReceiverConfig(rate_hz=5.0, style="ublox_m8"),
-                     chunk_bytes=(4096, 4096))
+    """Time from an epoch's time to its fix over a pty, the receiver writing sentence by
+    sentence at 115200 baud (pyserial reader, learned epoch structure)."""
+    baud, rate = 115200, 5.0
+    cfg = SimReceiverConfig(rate_hz=rate, style="ublox_m8", baud=baud)
+    epoch_bytes = len(nmea_stream(CircleTruth(), 1.0 / rate, cfg)[0][1])
+    wire_s = cfg.output_delay_s + epoch_bytes * 10 / baud  # last byte leaves the receiver
+    rx = SimReceiver(CircleTruth(), cfg)
     src: SerialSource | None = None
     latencies: list[float] = []
-    gap_s = 0.05
     try:
         port = rx.open_pty()
-        src = SerialSource(port, 115200, backoff_min_s=0.05, backoff_max_s=0.1)
+        src = SerialSource(port, baud, backoff_min_s=0.05, backoff_max_s=0.1)
         src.start()
         while not src.status().connected:
             time.sleep(0.01)
         rx.start()
-        dec = GpsStreamDecoder(InterpreterConfig(epoch_gap_s=gap_s))
-        t_end = time.monotonic() + 6.0
+        dec = GpsStreamDecoder(InterpreterConfig())
+        t_end = time.monotonic() + 8.0
         while time.monotonic() < t_end:
+            fixes = []
             for t, d in src.drain():
-                dec.feed(d, t)
+                fixes += dec.feed(d, t)
             now = time.monotonic_ns()
-            for f in dec.poll(now):
+            fixes += dec.poll(now)
+            for f in fixes:
                 t0 = rx.t0_monotonic
                 assert t0 is not None and f.utc_time_of_day_s is not None
-                k = round((f.utc_time_of_day_s - 36000.0) * 5.0)  # start_utc is 10:00:00
-                latencies.append(now / 1e9 - (t0 + k / 5.0))
+                k = round((f.utc_time_of_day_s - 36000.0) * rate)  # start_utc is 10:00:00
+                latencies.append(now / 1e9 - (t0 + k / rate))
             time.sleep(0.002)
     finally:
         if src is not None:
             src.stop()
         rx.close()
-    latencies.sort()
-    med = latencies[len(latencies) // 2]
+    steady = sorted(latencies[3:])  # after the structure is learned
+    med = steady[len(steady) // 2]
     return [
-        Figure("epoch_to_fix_median_ms", 1000.0 * med, "ms", baseline=1000.0 * gap_s,
-               baseline_name="configured epoch gap (the floor)"),
+        Figure("epoch_to_fix_median_ms", 1000.0 * med, "ms", baseline=1000.0 * wire_s,
+               baseline_name="last byte on the wire (the floor)"),
+        Figure("after_last_byte_median_ms", 1000.0 * (med - wire_s), "ms", baseline=50.0,
+               baseline_name="old fixed 50 ms quiet gap at >= 38400 baud"),
         Figure("epochs_measured", float(len(latencies)), "1"),
     ]
+
+
+@case("gps_serial_styles")
+def bench_serial_styles() -> list[Figure]:
+    """Every receiver style at serial speed with 150 ms stalls (stream time, in-process):
+    fixes per epoch, and the delay after the epoch's last byte once the structure is learned."""
+    out: list[Figure] = []
+    stalls = [(k, 2, 0.15) for k in range(1, 60, 3)]
+    for style in STYLES:
+        baud = 38400 if style == "ublox_f9" else 9600
+        cfg = SimReceiverConfig(style=style, baud=baud, seed=2, no_fix_periods=((20.0, 25.0),))
+        chunks = serial_stream(CircleTruth(), 60.0, cfg, stalls)
+        published = replay_serial(chunks, GpsStreamDecoder())
+        last = {}
+        for t, _ in chunks:
+            last[int(t)] = t
+        delays = sorted(t - last[round(f.utc_time_of_day_s - 36000.0)]
+                        for t, f in published[3:] if f.utc_time_of_day_s is not None)
+        out.append(Figure(f"{style}@{baud} fixes per epoch", len(published) / 60.0, "1",
+                          goal="1"))
+        out.append(Figure(f"{style}@{baud} delay after last byte p50",
+                          1000.0 * max(0.0, delays[len(delays) // 2]), "ms", baseline=250.0,
+                          baseline_name="quiet gap alone (initial 0.25 s)"))
+    return out
+
+
+@case("gps_geoid_lookup")
+def bench_geoid() -> list[Figure]:
+    """EGM2008 geoid separation: a lookup inside the cached ±1° window, and a window read."""
+    from ins_gps_bridge.geoid import GeoidModel
+
+    model = GeoidModel("egm2008")
+    t0 = time.perf_counter()
+    model.separation_m(47.3769, 8.5417)
+    first = time.perf_counter() - t0
+    n = 2000
+    t0 = time.perf_counter()
+    for i in range(n):
+        model.separation_m(47.3769 + i * 1e-6, 8.5417)
+    per = (time.perf_counter() - t0) / n
+    model.close()
+    return [Figure("window_read_ms", 1000.0 * first, "ms"),
+            Figure("lookup_us", 1e6 * per, "us", goal="<< 1 fix period")]
