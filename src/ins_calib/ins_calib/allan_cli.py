@@ -67,8 +67,13 @@ def run(args: argparse.Namespace) -> int:
         ticks = channel_tick_sizes(rec.board_text)
         sd = np.concatenate([np.std(np.diff(rec.accel_b_m_s2, axis=0), axis=0),
                              np.std(np.diff(rec.rate_b_rad_s, axis=0), axis=0)]) / math.sqrt(2)
-        quant = [n for n, s, t in zip(("accel_x", "accel_y", "accel_z", "rate_x", "rate_y",
-                                       "rate_z"), sd, ticks, strict=True) if s < 0.5 * t]
+        data = np.concatenate([rec.accel_b_m_s2, rec.rate_b_rad_s], axis=1)
+        names = ("accel_x", "accel_y", "accel_z", "rate_x", "rate_y", "rate_z")
+        for k, name in enumerate(names):
+            x = data[: min(len(data), 100_000), k]
+            on_grid = len(np.unique(x)) <= np.ptp(x) / ticks[k] + 2  # values on the ADC steps
+            if on_grid and sd[k] < 0.5 * ticks[k]:
+                quant.append(name)
     print(f"ins allan: {rec.path} ({rec.imu_topic}, {rate:.0f} Hz, {rec.duration_s:.0f} s)")
     print("  axis     white noise             bias instability (at τ)        rate random walk")
     for k, a in enumerate(gyro):

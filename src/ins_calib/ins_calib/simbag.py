@@ -21,9 +21,10 @@ from numpy.typing import NDArray
 
 from ins_bag.qos import OfferedQos
 from ins_bag.writer import BagWriter
+from ins_calib.recording import Recording
 
 __all__ = ["SimRecording", "encode_imu", "encode_string", "encode_temperature", "simulate",
-           "write_bag"]
+           "to_recording", "write_bag"]
 
 Array = NDArray[np.float64]
 T0_NS = 1_760_000_000_000_000_000  # stamp of sample 0 (any fixed epoch)
@@ -150,6 +151,13 @@ def simulate(
     t_ns = np.asarray(sample_stamps_ns(T0_NS, 0, n, rate_hz), dtype=np.int64)
     return SimRecording(t_ns, np.concatenate(acc), np.concatenate(rate), np.concatenate(temp),
                         b.source_text, sim)
+
+
+def to_recording(rec: SimRecording, path: str = "<simulated>") -> Recording:
+    """The :class:`ins_calib.recording.Recording` a bag of ``rec`` would load as (no bag)."""
+    t_s: Array = ((rec.t_ns - rec.t_ns[0]) * 1e-9).astype(np.float64)
+    return Recording(path, "/imu/data_raw", int(rec.t_ns[0]), t_s, rec.accel_b_m_s2,
+                     rec.rate_b_rad_s, t_s, rec.temp_c, rec.board_text)
 
 
 def write_bag(path: str | Path, rec: SimRecording, namespace: str = "",

@@ -14,7 +14,9 @@ file). ``k_c`` is one ADC step of the channel (from the board calibration record
 ``imu/board_calibration`` or given), so ``P_c`` and ``d_c`` are in ticks as the paper states
 them. The polynomial order (1 … ``max_order``) is chosen by blocked cross-validation: the run
 is cut into ``folds`` contiguous parts, each predicted from the others; the lowest order whose
-CV error is within 5 % of the best wins (a higher order must earn its keep). The dynamic term
+CV error is within one standard error (over the folds) of the best, or within
+:data:`MIN_GAIN_TICKS` of it in rms, wins — a higher order must earn its keep against slowly
+wandering biases (bias instability), which a polynomial would otherwise chase. The dynamic term
 d_c is fitted for the channels in ``dtdt_channels`` (default the gyros: the paper found none
 for the ADXL210), and the smoothing time of the Ṫ estimate (``dtdt_smooth_s``, one for the
 file) is chosen among :data:`SMOOTH_CANDIDATES_S` by the same cross-validation of those channels
@@ -25,6 +27,7 @@ applied relative to the temperature at initialisation) and are written as 0.
 
 from __future__ import annotations
 
+import itertools
 import itertools
 import math
 from dataclasses import dataclass
@@ -44,6 +47,9 @@ Array = NDArray[np.float64]
 CHANNELS = ("accel_x", "accel_y", "accel_z", "rate_x", "rate_y", "rate_z")
 #: Candidate smoothing times of the dT/dt estimate (``dtdt_smooth_s``), s, chosen by CV.
 SMOOTH_CANDIDATES_S = (0.5, 1.0, 2.0, 5.0, 10.0)
+#: A higher polynomial order must lower the CV rms by at least this, ticks (a tenth of an ADC
+#: step: less is of no use to a compensation, and is what a wandering bias gives a polynomial).
+MIN_GAIN_TICKS = 0.1
 
 
 @dataclass(frozen=True)
@@ -122,17 +128,36 @@ def _design(x: Array, d: Array | None, order: int) -> Array:
     return np.column_stack(cols)
 
 
-def _cv_rmse(x: Array, d: Array | None, y: Array, order: int, folds: int) -> float:
+def _cv_folds(x: Array, d: Array | None, y: Array, order: int, folds: int) -> Array:
+    """Mean squared prediction error of each contiguous fold, predicted from the others."""
     n = len(y)
     edges = np.linspace(0, n, folds + 1).astype(int)
-    err = []
+    A = _design(x, d, order)
+    mse = []
     for a, b in itertools.pairwise(edges):
         train = np.ones(n, dtype=bool)
         train[a:b] = False
-        A = _design(x, d, order)
         coef, *_ = np.linalg.lstsq(A[train], y[train], rcond=None)
-        err.append(y[a:b] - A[a:b] @ coef)
-    return float(np.sqrt(np.mean(np.concatenate(err) ** 2)))
+        mse.append(float(np.mean((y[a:b] - A[a:b] @ coef) ** 2)))
+    return np.asarray(mse)
+
+
+def _cv_rmse(x: Array, d: Array | None, y: Array, order: int, folds: int) -> float:
+    return float(np.sqrt(_cv_folds(x, d, y, order, folds).mean()))
+
+
+def _choose_order(x: Array, d: Array | None, y: Array, max_order: int, folds: int,
+                  min_gain_ticks: float = MIN_GAIN_TICKS) -> tuple[int, tuple[float, ...]]:
+    """The lowest order whose CV error is within one standard error (over the folds) of the
+    best, or whose CV rms is within ``min_gain_ticks`` of the best."""
+    per = [_cv_folds(x, d, y, p, folds) for p in range(1, max_order + 1)]
+    means = np.array([m.mean() for m in per])
+    rms = np.sqrt(means)
+    best = int(np.argmin(means))
+    se = float(per[best].std(ddof=1) / np.sqrt(folds)) if folds > 1 else 0.0
+    order = next(p for p in range(1, max_order + 1)
+                 if means[p - 1] <= means[best] + se or rms[p - 1] - rms[best] < min_gain_ticks)
+    return order, tuple(float(v) for v in rms)
 
 
 def fit_temperature(
@@ -186,9 +211,7 @@ def fit_temperature(
         y = ym[:, c] / k
         x = means[windows_s[c]]
         d = dts[dtdt_taus_s[c]] if name in dtdt_channels else None
-        cv = tuple(_cv_rmse(x, d, y, p, folds) for p in range(1, max_order + 1))
-        best = min(cv)
-        order = next(p for p, e in enumerate(cv, start=1) if e <= 1.05 * best)
+        order, cv = _choose_order(x, d, y, max_order, folds)
         A = _design(x, d, order)
         coef, *_ = np.linalg.lstsq(A, y, rcond=None)
         res1 = y - A @ coef
