@@ -99,6 +99,64 @@
     # Covariance propagation interval, s, range 0.001 .. 1.
     covariance_interval_s: 0.05
 
+    # --- GPS-aided navigation (error-state Kalman filter, ins_nav_core/aiding.py) -------------
+    # Contract parameter: fuse gps/fix and gps/vel whenever they arrive. bool.
+    gps_aiding: true
+    # Zero-velocity and zero-angular-rate updates whenever the rest detector fires (with or
+    # without GPS). bool.
+    zupt: true
+    # What holds the righting loop off: "rest" (only while the rest detector says the board is
+    # still: a vehicle that accelerates keeps its attitude) or "accel" (the paper's gate on
+    # | |f| - g | and |ω| alone; the preset config/presets/paper.yaml).
+    righting_gate: rest
+    # Rest-detector step and state-snapshot interval (delayed GPS updates roll back to a
+    # snapshot and re-navigate), s, range 0.01 .. 1.
+    aiding_step_s: 0.1
+    # Rest-detector window, s, range 0.05 .. 10.
+    rest_window_s: 0.5
+    # Rest: largest standard deviation of the raw accelerometers (root of the summed variances
+    # of x, y, z) over the window, m/s², range 0 .. 10 (ADXL210 noise ≈ 0.04 m/s² rms per axis).
+    rest_accel_stddev_m_s2: 0.1
+    # Rest: largest standard deviation of the raw gyros (root sum over x, y, z), rad/s,
+    # range 0 .. 1.
+    rest_rate_stddev_rad_s: 0.01
+    # Rest: largest estimated speed, m/s, range 0 .. 10 (a car at constant speed on a smooth
+    # road is as quiet as a board on a table).
+    rest_max_speed_m_s: 0.5
+    # Zero-velocity update standard deviation, m/s, range 1e-4 .. 10.
+    zupt_sigma_m_s: 0.02
+    # Zero-rate update standard deviation, rad/s, range 1e-5 .. 1 (½ ADC step ≈ 0.0016).
+    zaru_sigma_rad_s: 0.002
+    # Innovation gate: a GPS update whose normalised innovation squared exceeds this is
+    # rejected and counted (16.3 = chi-square, 3 degrees of freedom, 99.9 %), range 0.1 .. 1e6.
+    gps_gate_chi2: 16.3
+    # After this many rejections in a row the position/velocity are reset to the GPS,
+    # range 1 .. 1000.
+    gps_max_rejections: 5
+    # Position standard deviation of a fix whose covariance type is UNKNOWN, m,
+    # range 0.01 .. 1000.
+    gps_unknown_sigma_m: 5.0
+    # Oldest measurement applied (length of the state history), s, range 0.1 .. 10.
+    gps_max_age_s: 2.0
+    # A measurement stamped further than this ahead of the newest IMU sample is refused, s,
+    # range 0 .. 10.
+    gps_max_future_s: 1.0
+    # GPS antenna position in imu_link (x forward, y left, z up), m.
+    gps_lever_arm_m: [0.0, 0.0, 0.0]
+    # Coarse heading from the GPS course at the first motion (forward axis along the track):
+    # a wrong initial_heading_deg is fixed once the vehicle moves. bool.
+    heading_from_course: true
+    # GPS ground speed above which the course gives the heading, m/s, range 0.5 .. 100.
+    heading_min_speed_m_s: 3.0
+    # Take the geodetic position of the odom origin from datum (else: the mean of the fixes in
+    # the initialisation window, or the first fix moved by the solution's position). bool.
+    use_datum: false
+    # Geodetic position of the odom origin when use_datum: latitude deg, longitude deg,
+    # ellipsoidal altitude m (as robot_localization's navsat_transform datum).
+    datum: [0.0, 0.0, 0.0]
+    # Rate of ins/fix (fused NavSatFix of base_link), Hz, range 0.1 .. 1000.
+    fix_rate_hz: 10.0
+
     # --- ROS interface ------------------------------------------------------------------------
     # Subscribe imu/data_raw and imu/temperature best-effort (for drivers that publish
     # best-effort) instead of reliable. bool.

@@ -23,7 +23,19 @@ COMP_YAML = REPO / "config" / "compensation_eth2000.yaml"
 BOARD_YAML = REPO / "config" / "board_eth2000.yaml"
 
 
+PAPER_YAML = REPO / "config" / "presets" / "paper.yaml"
+
+
 def default_params(**overrides: Any) -> dict[str, Any]:
+    """The node's defaults with the paper preset (the pure strapdown these tests are about);
+    :func:`aided_params` for the defaults as they are (GPS filter, ZUPT, rest-gated righting)."""
+    p = dict(load_node_params(NODE_YAML))
+    p.update(load_node_params(PAPER_YAML))
+    p.update(overrides)
+    return p
+
+
+def aided_params(**overrides: Any) -> dict[str, Any]:
     p = dict(load_node_params(NODE_YAML))
     p.update(overrides)
     return p
@@ -31,6 +43,10 @@ def default_params(**overrides: Any) -> dict[str, Any]:
 
 def make_config(**overrides: Any) -> NavConfig:
     return NavConfig.from_params(default_params(**overrides))
+
+
+def make_aided_config(**overrides: Any) -> NavConfig:
+    return NavConfig.from_params(aided_params(**overrides))
 
 
 def compensation() -> CompensationModel:
@@ -144,3 +160,68 @@ def with_cfg(cfg: NavConfig, **changes: Any) -> NavConfig:
 
 def deg(x: float) -> float:
     return math.radians(x)
+
+
+DATUM = (47.3769, 8.5417, 500.0)  # Zurich, ellipsoidal
+
+
+def gps_measurements(
+    truth: TruthState, t_ns: NDArray[np.int64], rate_hz: float = 1.0, sigma_m: float = 1.5,
+    vel_sigma_m_s: float = 0.1, seed: int = 0, outage_s: tuple[float, float] | None = None,
+    start_s: float = 0.0,
+) -> tuple[list[Any], list[Any]]:
+    """GPS fixes (WGS-84 about :data:`DATUM`, covariance DIAGONAL_KNOWN) and ENU velocities of
+    the truth at ``rate_hz`` with white noise, none inside ``outage_s`` (start, end) s."""
+    from ins_nav_core.aiding import GpsFix, GpsVelocity
+    from ins_sim.geodesy import enu_to_geodetic
+
+    rng = np.random.default_rng(seed)
+    t_s = t_ns * 1e-9
+    step = round(300.0 / rate_hz)
+    fixes: list[Any] = []
+    vels: list[Any] = []
+    for i in range(0, len(t_ns), step):
+        if t_s[i] < start_s or (outage_s and outage_s[0] <= t_s[i] < outage_s[1]):
+            continue
+        p = truth.pos_n_m[i] + rng.normal(0.0, sigma_m, 3)
+        lat, lon, alt = enu_to_geodetic(p, DATUM)
+        var = sigma_m ** 2
+        fixes.append(GpsFix(int(t_ns[i]), float(lat), float(lon), float(alt),
+                            (var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, var), 2, 0))
+        v = truth.vel_n_m_s[i] + rng.normal(0.0, vel_sigma_m_s, 3)
+        vv = vel_sigma_m_s ** 2
+        vels.append(GpsVelocity(int(t_ns[i]), (float(v[0]), float(v[1]), float(v[2])),
+                                (vv, 0.0, 0.0, 0.0, vv, 0.0, 0.0, 0.0, vv)))
+    return fixes, vels
+
+
+def run_aided(core: NavCore, data: ImuData, fixes: list[Any], vels: list[Any],
+              latency_s: float = 0.1, block: int = 30, temp_every: int = 30
+              ) -> tuple[NDArray[np.bool_], Array, Array]:
+    """Feed the IMU in blocks and each GPS measurement ``latency_s`` after its stamp (the IMU
+    runs ahead, as on a live graph: the filter rolls back). Returns valid, out, cov rows."""
+    imu = np.hstack([data.accel, data.rate])
+    meas = sorted([(f.t_ns, 0, f) for f in fixes] + [(v.t_ns, 1, v) for v in vels],
+                  key=lambda m: (m[0], m[1]))
+    lat_ns = round(latency_s * 1e9)
+    k = 0
+    n = len(data.t_ns)
+    valid = np.zeros(n, dtype=np.bool_)
+    out = np.zeros((n, 22))
+    cov = np.zeros((n, 83))
+    for s in range(0, n, block):
+        e = min(n, s + block)
+        if data.temp_c is not None:
+            for j in range(s, e, temp_every):
+                core.add_temperature(int(data.t_ns[j]), float(data.temp_c[j]))
+        b = core.add_imu_block(data.t_ns[s:e], imu[s:e])
+        valid[s:e], out[s:e], cov[s:e] = b.valid, b.out, b.cov
+        t_now = int(data.t_ns[e - 1])
+        while k < len(meas) and meas[k][0] + lat_ns <= t_now:
+            _, kind, m = meas[k]
+            if kind == 0:
+                core.add_gps_fix(m)
+            else:
+                core.add_gps_velocity(m)
+            k += 1
+    return valid, out, cov

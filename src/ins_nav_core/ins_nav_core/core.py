@@ -51,6 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ins_nav_core import step as _step
+from ins_nav_core.aiding import Aiding, GpsFix, GpsVelocity
 from ins_nav_core.alignment import AlignmentResult, AlignmentWindow
 from ins_nav_core.attitude import Mat3, Quat, quat_to_matrix
 from ins_nav_core.compensation import CompensationModel, TemperatureTracker
@@ -204,6 +205,8 @@ class NavCore:
         self._temp_pending: list[tuple[int, float]] = []
         self._temp_newest_ns: int | None = None  # newest stamp handed in since the last restart
         self._comp_ref: tuple[float, ...] | None = None
+        self.aiding = Aiding(config.aiding, self)
+        self._aid = config.aiding.active
         self._clear_solution()
 
     # ------------------------------------------------------------------ control
@@ -225,6 +228,14 @@ class NavCore:
 
     def set_righting(self, enabled: bool) -> None:
         self.righting.enabled = enabled
+
+    def add_gps_fix(self, fix: GpsFix) -> None:
+        """A ``gps/fix``: applied at its stamp (:mod:`ins_nav_core.aiding`)."""
+        self.aiding.add_fix(fix)
+
+    def add_gps_velocity(self, vel: GpsVelocity) -> None:
+        """A ``gps/vel`` (ENU): applied at its stamp."""
+        self.aiding.add_velocity(vel)
 
     # ------------------------------------------------------------------ inputs
     def add_temperature(self, t_ns: int, temp_c: float) -> None:
@@ -332,8 +343,12 @@ class NavCore:
         while i < n:
             if self.phase is NavPhase.NAVIGATING:
                 end = self._navigable_end(t_ns, i, monotone)
+                if self._aid:
+                    end = self._aiding_end(t_ns, i, end, monotone)
                 j = _step.navigate_block(t_ns[:end], imu[:end], self._st, self._cfg,
                                          self.errors.P, out, cov, i)
+                if self._aid and j > i:
+                    self.aiding.after_block(t_ns[i:j], imu[i:j])
                 if j > i:
                     valid[i:j] = True
                     self.counters.samples += j - i
@@ -347,6 +362,37 @@ class NavCore:
             valid[i] = self._event(int(t_ns[i]), imu[i], out[i], cov[i])
             i += 1
         return NavBlock(t_ns, valid, out, cov)
+
+    def _aiding_end(self, t_ns: NDArray[np.int64], i: int, end: int, monotone: bool) -> int:
+        """Measurements and steps of the aiding due at sample ``i``; the loop stops before the
+        next one."""
+        t_i, t_prev = int(t_ns[i]), int(self._st[0]["t_prev_ns"])  # the solution's time
+        if not t_prev < t_i <= t_prev + self.config.gap_threshold_s * 1e9:
+            return end  # an event: decided by _event first
+        self.aiding.before_sample(t_i)
+        stop = self.aiding.next_stop_ns()
+        if monotone:
+            k = int(np.searchsorted(t_ns, stop, side="left"))
+        else:
+            hit = t_ns[i:] >= stop
+            k = i + int(np.argmax(hit)) if hit.any() else len(t_ns)
+        return max(i + 1, min(end, k)) if end > i else end
+
+    def renavigate(self, t_ns: NDArray[np.int64], imu: NDArray[np.float64]) -> None:
+        """Navigate samples again after a roll-back (:mod:`ins_nav_core.aiding`): the same loop,
+        no counters, no outputs, the temperature correction as it is."""
+        n = len(t_ns)
+        out = np.empty((n, N_SOLUTION))
+        cov = np.empty((n, N_COVARIANCE))
+        i = 0
+        while i < n:
+            end = self._aiding_end(t_ns, i, n, True)
+            j = _step.navigate_block(t_ns[:end], imu[:end], self._st, self._cfg,
+                                     self.errors.P, out, cov, i)
+            if j <= i:
+                break  # cannot happen for samples navigated before; never loop forever
+            self.aiding.after_block(t_ns[i:j], imu[i:j])
+            i = j
 
     def _navigable_end(self, t_ns: NDArray[np.int64], i: int, monotone: bool) -> int:
         """Apply the temperatures due at sample ``i``; the compiled loop may run up to the
@@ -445,6 +491,8 @@ class NavCore:
         self.righting.reset()
         self.errors.reset()
         self.mech.set_attitude(0.0, 0.0, 0.0)
+        self.aiding.reset()
+        s["righting_allowed"] = 1.0 if self.config.aiding.righting_gate == "accel" else 0.0
 
     def _restart(self, why: str) -> None:
         self._clear_solution()
@@ -485,6 +533,8 @@ class NavCore:
         s["accel_prev_enu_m_s2"] = 0.0
         s["rate_prev_b_rad_s"] = 0.0
         s["t_prev_ns"] = t_ns
+        if self._aid:
+            self.aiding.on_initialised(t_ns)
         self.phase = NavPhase.NAVIGATING
         self.last_event = "initialised" + ("" if use_temp or self.comp_model is None else
                                            " without temperature compensation (no temperature)")
@@ -521,6 +571,7 @@ class NavCore:
             "last_init": res.reason if res else "",
             "temperature_ref_c": res.temperature_ref_c if res else None,
             "last_event": self.last_event,
+            **self.aiding.status(),
         }
 
     def quat_matrix(self) -> Mat3:

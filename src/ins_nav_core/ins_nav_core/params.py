@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from ins_common.config import config_path
 from ins_common.errors import ConfigError
 from ins_common.params import Param
+from ins_nav_core.aiding import AidingConfig
 from ins_nav_core.alignment import AlignmentConfig
 from ins_nav_core.compensation import CompensationModel, load_compensation
 from ins_nav_core.errors_model import ErrorModelConfig
@@ -74,6 +75,34 @@ PARAMS: list[Param] = [
           max=180.0),
     Param("covariance_interval_s", float, "covariance propagation interval, s", min=0.001,
           max=1.0),
+    Param("gps_aiding", bool, "fuse gps/fix and gps/vel in the error-state Kalman filter"),
+    Param("zupt", bool, "zero-velocity and zero-rate updates when the rest detector fires"),
+    Param("righting_gate", str, "what holds the righting loop off", choices=("rest", "accel")),
+    Param("aiding_step_s", float, "rest detector step and state snapshot interval, s",
+          min=0.01, max=1.0),
+    Param("rest_window_s", float, "rest detector window, s", min=0.05, max=10.0),
+    Param("rest_accel_stddev_m_s2", float, "rest: max accel std dev, m/s^2", min=0.0, max=10.0),
+    Param("rest_rate_stddev_rad_s", float, "rest: max gyro std dev, rad/s", min=0.0, max=1.0),
+    Param("rest_max_speed_m_s", float, "rest: max estimated speed, m/s", min=0.0, max=10.0),
+    Param("zupt_sigma_m_s", float, "zero-velocity update std dev, m/s", min=1e-4, max=10.0),
+    Param("zaru_sigma_rad_s", float, "zero-rate update std dev, rad/s", min=1e-5, max=1.0),
+    Param("gps_gate_chi2", float, "innovation gate (normalised innovation squared)", min=0.1,
+          max=1e6),
+    Param("gps_max_rejections", int, "rejections in a row before a reset to the GPS", min=1,
+          max=1000),
+    Param("gps_unknown_sigma_m", float, "position std dev of a fix with unknown covariance, m",
+          min=0.01, max=1000.0),
+    Param("gps_max_age_s", float, "oldest measurement applied (state history), s", min=0.1,
+          max=10.0),
+    Param("gps_max_future_s", float, "a measurement ahead of the IMU by more is refused, s",
+          min=0.0, max=10.0),
+    Param("gps_lever_arm_m", list, "GPS antenna position in imu_link x, y, z, m"),
+    Param("heading_from_course", bool, "coarse heading from the GPS course at first motion"),
+    Param("heading_min_speed_m_s", float, "GPS speed for the coarse heading, m/s", min=0.5,
+          max=100.0),
+    Param("use_datum", bool, "take the odom origin's geodetic position from datum"),
+    Param("datum", list, "geodetic position of the odom origin: lat deg, lon deg, alt m"),
+    Param("fix_rate_hz", float, "rate of ins/fix, Hz", min=0.1, max=1000.0),
     Param("best_effort", bool, "subscribe best-effort instead of reliable"),
     Param("queue_depth", int, "subscription/publisher queue depth", min=10, max=100000),
     Param("publish_every", int, "publish every n-th solution", min=1, max=1000),
@@ -100,6 +129,7 @@ class NavConfig:
     temperature_timeout_s: float = 2.0
     singular_pitch_deg: float = 85.0
     covariance_interval_s: float = 0.05
+    aiding: AidingConfig = field(default_factory=AidingConfig)
 
     @staticmethod
     def from_params(p: dict[str, Any]) -> NavConfig:
@@ -108,6 +138,12 @@ class NavConfig:
         fb = p.get("factory_accel_bias_m_s2", [0.0, 0.0, 0.0])
         if len(fb) != 3:
             raise ValueError("factory_accel_bias_m_s2 must have 3 elements")
+        lever = [float(v) for v in p.get("gps_lever_arm_m", [0.0, 0.0, 0.0])]
+        datum = [float(v) for v in p.get("datum", [0.0, 0.0, 0.0])]
+        if len(lever) != 3 or len(datum) != 3:
+            raise ValueError("gps_lever_arm_m and datum must have 3 elements")
+        if abs(datum[0]) > 90.0 or abs(datum[1]) > 180.0:
+            raise ValueError(f"datum {datum} is not a latitude/longitude in degrees")
         return NavConfig(
             mechanisation=str(p["mechanisation"]),
             righting=bool(p["righting"]),
@@ -148,6 +184,27 @@ class NavConfig:
             temperature_timeout_s=float(p["temperature_timeout_s"]),
             singular_pitch_deg=float(p["singular_pitch_deg"]),
             covariance_interval_s=float(p["covariance_interval_s"]),
+            aiding=AidingConfig(
+                gps_aiding=bool(p.get("gps_aiding", False)),
+                zupt=bool(p.get("zupt", False)),
+                righting_gate=str(p.get("righting_gate", "accel")),
+                step_s=float(p.get("aiding_step_s", 0.1)),
+                rest_window_s=float(p.get("rest_window_s", 0.5)),
+                rest_accel_stddev_m_s2=float(p.get("rest_accel_stddev_m_s2", 0.1)),
+                rest_rate_stddev_rad_s=float(p.get("rest_rate_stddev_rad_s", 0.01)),
+                rest_max_speed_m_s=float(p.get("rest_max_speed_m_s", 0.5)),
+                zupt_sigma_m_s=float(p.get("zupt_sigma_m_s", 0.02)),
+                zaru_sigma_rad_s=float(p.get("zaru_sigma_rad_s", 0.002)),
+                gps_gate_chi2=float(p.get("gps_gate_chi2", 16.3)),
+                gps_max_rejections=int(p.get("gps_max_rejections", 5)),
+                gps_unknown_sigma_m=float(p.get("gps_unknown_sigma_m", 5.0)),
+                gps_max_age_s=float(p.get("gps_max_age_s", 2.0)),
+                gps_max_future_s=float(p.get("gps_max_future_s", 1.0)),
+                lever_arm_m=(lever[0], lever[1], lever[2]),
+                heading_from_course=bool(p.get("heading_from_course", True)),
+                heading_min_speed_m_s=float(p.get("heading_min_speed_m_s", 3.0)),
+                datum=tuple(datum) if p.get("use_datum", False) else (),
+            ),
         )
 
 

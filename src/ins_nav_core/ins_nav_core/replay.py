@@ -30,9 +30,10 @@ from typing import Any
 
 import numpy as np
 import yaml
+from geometry_msgs.msg import TwistWithCovarianceStamped
 from numpy.typing import NDArray
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import Imu, Temperature
+from sensor_msgs.msg import Imu, NavSatFix, Temperature
 
 from ins_bag.qos import OfferedQos
 from ins_bag.reader import BagMessage, BagReader
@@ -42,12 +43,15 @@ from ins_common.errors import ConfigError, InsError
 from ins_common.params import validate_value
 from ins_nav_core import cdr
 from ins_nav_core.core import NavCore
+from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 
 __all__ = ["add_arguments", "load_params", "run"]
 
 IMU_TOPICS = ("/imu/data_raw", "imu/data_raw")
 TEMP_TOPICS = ("/imu/temperature", "imu/temperature")
+FIX_TOPICS = ("/gps/fix", "gps/fix")
+VEL_TOPICS = ("/gps/vel", "gps/vel")
 OUT_TOPICS = {
     "/ins/odom": "nav_msgs/msg/Odometry",
     "/imu/data": "sensor_msgs/msg/Imu",
@@ -80,6 +84,9 @@ class _Replayer:
         self.prev_temp = -(2**62)
         self.imu_epoch = 0
         self.temp_epoch = 0
+        self.gps_count = 0
+        self.gps_bad = 0
+        self.last_gps_error = ""
 
     @staticmethod
     def _decode_imu(datas: list[bytes]) -> cdr.DecodedImu:
@@ -110,7 +117,32 @@ class _Replayer:
                 np.array([float(m.temperature) for m in msgs], dtype=np.float64))
 
     def process(self, batch: list[BagMessage], final: bool = False) -> int:
-        """Navigate and write one batch; returns the number of solutions written.
+        """One batch in log-time order: the GPS messages are handed to the core where they
+        were received, between the IMU and temperature runs before and after them (as the
+        live node gets them); returns the number of solutions written."""
+        n = 0
+        start = 0
+        for k, m in enumerate(batch):
+            if m.topic in FIX_TOPICS or m.topic in VEL_TOPICS:
+                n += self._process(batch[start:k])
+                self._gps(m)
+                start = k + 1
+        return n + self._process(batch[start:], final)
+
+    def _gps(self, m: BagMessage) -> None:
+        self.gps_count += 1
+        try:
+            if m.topic in FIX_TOPICS:
+                self.core.add_gps_fix(fix_from_msg(deserialize_message(m.data, NavSatFix)))
+            else:
+                self.core.add_gps_velocity(velocity_from_msg(
+                    deserialize_message(m.data, TwistWithCovarianceStamped)))
+        except Exception as exc:  # a corrupt message is counted, never fatal
+            self.gps_bad += 1
+            self.last_gps_error = f"{m.topic}: {exc}"
+
+    def _process(self, batch: list[BagMessage], final: bool = False) -> int:
+        """Navigate and write IMU/temperature messages; returns the number of solutions.
 
         Temperatures apply by stamp (the core's queue): before the IMU samples of an epoch (the
         stretch between two backward jumps) the core is handed every temperature of that epoch
@@ -118,6 +150,8 @@ class _Replayer:
         temperature stamp wait for the next batch (unless the temperature stream stopped for
         ``temperature_timeout_s``, or ``final``) — the live node's hold, looking ahead in the bag.
         """
+        if not batch:
+            return 0
         is_imu = [m.topic == self.imu_topic for m in batch]
         imu_pos = [i for i, f in enumerate(is_imu) if f]
         temp_pos = [i for i, f in enumerate(is_imu) if not f]
@@ -286,6 +320,7 @@ def run(args: argparse.Namespace) -> int:
                            f"{', '.join(sorted(types)) or 'none'})")
         temp_topic = next((t for t in TEMP_TOPICS if t in types), None)
         topics = [imu_topic] + ([temp_topic] if temp_topic else [])
+        topics += [t for t in (*FIX_TOPICS, *VEL_TOPICS) if t in types]
         total = sum(reader.message_counts().get(t, 0) for t in topics)
         show = args.progress == "always" or (
             args.progress == "auto" and total > 200_000 and sys.stderr.isatty())
@@ -324,7 +359,13 @@ def run(args: argparse.Namespace) -> int:
         reader.close()
     c = core.counters
     rate = c.samples / elapsed if elapsed > 0 else float("inf")
-    print(f"ins replay: {c.samples} IMU samples, {n_in - c.samples} temperature samples -> "
+    a = core.aiding.counters
+    print(f"ins replay: {c.samples} IMU samples, {n_in - c.samples - rp.gps_count} temperature "
+          f"samples, {a.fixes} GPS fixes ({a.fixes_used} used) and {a.velocities} GPS "
+          f"velocities ({a.velocities_used} used), rejected {a.rejected_innovation} by the "
+          f"gate, {a.rejected_invalid + a.rejected_no_fix} invalid, "
+          f"{a.rejected_stale + a.rejected_future + a.rejected_not_navigating} out of time, "
+          f"{rp.gps_bad} undecodable; {a.zupts} zero-velocity updates -> "
           f"{n_out} solutions in {elapsed:.2f} s ({rate:,.0f} samples/s); "
           f"initialisations {c.initialisations}, refused {c.init_failures}, "
           f"rejected non-finite {c.rejected_nonfinite}, duplicate {c.rejected_duplicate}, "

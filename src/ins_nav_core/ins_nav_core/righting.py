@@ -18,6 +18,10 @@ c_reg_omega = c_reg_phi²/4).
 The loop assumes the board is not accelerating. It is gated off (the rate drift estimate is
 frozen, no pull) while |‖f‖ − g| > ``accel_gate_m_s2`` or ‖ω‖ > ``rate_gate_rad_s``, and for
 ``holdoff_s`` after either condition ends. While gated, the attitude follows the gyros alone.
+With ``righting_gate: rest`` (the default) the loop is also held off unless the rest detector of
+:mod:`ins_nav_core.aiding` says the board is still (``righting_allowed`` of the state): a
+vehicle accelerating forward changes ‖f‖ by only √(a² + g²) − g (0.2 m/s² for 2 m/s²), under
+the gate, and would otherwise be taken for a tilt. ``righting_gate: accel`` is the paper's.
 
 :func:`correction` is the loop, written once on a :data:`ins_nav_core.state.NAV_STATE` record
 and a :data:`~ins_nav_core.state.NAV_CONFIG` record and compiled into the navigation loop;
@@ -58,7 +62,8 @@ def correction(s: Any, cfg: Any, fx: float, fy: float, fz: float, wx: float, wy:
     norm = math.sqrt(fx * fx + fy * fy + fz * fz)
     rg = cfg["righting_rate_gate_rad_s"]
     quiet = (abs(norm - g) <= cfg["righting_accel_gate_m_s2"]
-             and wx * wx + wy * wy + wz * wz <= rg * rg and norm > 0.0)
+             and wx * wx + wy * wy + wz * wz <= rg * rg and norm > 0.0
+             and s["righting_allowed"] != 0.0)
     if not quiet:
         s["righting_holdoff_s"] = cfg["righting_holdoff_s"]
     elif s["righting_holdoff_s"] > 0.0:

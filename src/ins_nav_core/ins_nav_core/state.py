@@ -48,6 +48,7 @@ NAV_STATE = np.dtype([
     ("comp", F8, (6,)),  # temperature correction relative to T_ref (accel 3, gyro 3)
     ("comp_on", F8),  # compensation applies (a reference temperature was taken)
     ("righting_on", F8),
+    ("righting_allowed", F8),  # 0.0: the motion gate of the aiding holds the loop off
     ("t_prev_ns", np.int64),
     ("t_temp_ns", np.int64),  # stamp of the latest applied temperature
     ("has_temp", np.int64),
@@ -105,6 +106,7 @@ def new_state() -> NDArray[np.void]:
     st = np.zeros(1, dtype=NAV_STATE)
     st[0]["quat_nb"][0] = 1.0
     st[0]["c_nb"][[0, 4, 8]] = 1.0
+    st[0]["righting_allowed"] = 1.0
     return st
 
 

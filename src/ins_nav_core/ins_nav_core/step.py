@@ -47,7 +47,9 @@ from ins_nav_core.mechanisation import (
 from ins_nav_core.righting import correction
 from ins_nav_core.state import N_COVARIANCE, N_SOLUTION, new_config, new_state
 
-__all__ = ["apply_correction", "nav_step", "navigate_block", "propagate_now", "warm_up"]
+__all__ = [
+    "apply_correction", "nav_step", "navigate_block", "propagate_now", "rotate_heading", "warm_up",
+]
 
 
 @register_jitable
@@ -225,6 +227,36 @@ def apply_correction(st: Any, cfg_a: Any, dx: Any) -> None:
         gb[i] += dx[12 + i]
 
 
+@njit(cache=True)
+def rotate_heading(st: Any, cfg_a: Any, delta: float) -> None:
+    """Turn the solution about the vertical by ``delta`` (rad, counter-clockwise): attitude
+    C_nb ← Rz(δ)·C_nb, velocity and the last acceleration ← Rz(δ)·(·)."""
+    s = st[0]
+    cfg = cfg_a[0]
+    cd, sd = math.cos(delta), math.sin(delta)
+    c = s["c_nb"]
+    m = (cd * c[0] - sd * c[3], cd * c[1] - sd * c[4], cd * c[2] - sd * c[5],
+         sd * c[0] + cd * c[3], sd * c[1] + cd * c[4], sd * c[2] + cd * c[5],
+         c[6], c[7], c[8])
+    psi0 = cfg["psi0_rad"]
+    quat = cfg["quaternion"] != 0.0
+    if quat:
+        q = quat_normalise(matrix_to_quat(m))
+        qs = s["quat_nb"]
+        qs[0], qs[1], qs[2], qs[3] = q[0], q[1], q[2], q[3]
+        for i in range(9):
+            c[i] = m[i]
+    else:
+        a, b, g = matrix_to_euler(m, psi0)
+        set_attitude(s, False, cfg["cos_singular_pitch"], psi0, a, b, g)
+    v = s["vel_enu_m_s"]
+    x, y = v[0], v[1]
+    v[0], v[1] = cd * x - sd * y, sd * x + cd * y
+    a = s["accel_prev_enu_m_s2"]
+    x, y = a[0], a[1]
+    a[0], a[1] = cd * x - sd * y, sd * x + cd * y
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) once, e.g. at node start, not on the first sample."""
     for mech in (0.0, 1.0):
@@ -238,3 +270,4 @@ def warm_up() -> None:
                        np.zeros((2, N_SOLUTION)), np.zeros((2, N_COVARIANCE)), 0)
         propagate_now(st, cfg, P)
         apply_correction(st, cfg, np.zeros(15))
+        rotate_heading(st, cfg, 0.0)

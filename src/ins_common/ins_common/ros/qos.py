@@ -6,7 +6,7 @@ import math
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["best_effort", "depth_for", "reliable"]
+__all__ = ["best_effort", "depth_for", "latched", "reliable"]
 
 
 def depth_for(rate_hz: float, seconds: float = 1.0, minimum: int = 10) -> int:
@@ -29,4 +29,14 @@ def best_effort(depth: int) -> QoSProfile:
         depth=depth,
         reliability=ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def latched(depth: int = 1) -> QoSProfile:
+    """Reliable, transient local: a late subscriber still gets the last message (a datum)."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )

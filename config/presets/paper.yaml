@@ -1,0 +1,9 @@
+# Preset: the paper's 'Espresso' navigation (static, no GPS): righting gated only by
+# | |f| - g | and |ω| (paper §6.3), no zero-velocity updates, GPS not fused.
+# Use: ins replay IN.mcap -o OUT.mcap --params config/presets/paper.yaml
+#      strapdown_node --ros-args --params-file config/presets/paper.yaml
+/**:
+  ros__parameters:
+    righting_gate: accel
+    zupt: false
+    gps_aiding: false

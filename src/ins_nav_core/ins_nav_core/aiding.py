@@ -1,0 +1,540 @@
+"""GPS-aided navigation: a loosely coupled, closed-loop error-state Kalman filter (pure).
+
+The filter runs on the 15 error states the core already propagates
+(:mod:`ins_nav_core.errors_model`: δp, δv, φ, δb_a, δb_g, true − estimated); each update's
+correction is fed back into the solution and the sensor offsets at once
+(:func:`ins_nav_core.step.apply_correction`) and the error state restarts at zero.
+
+Measurements (all at their own stamp):
+
+- **GPS position** (``gps/fix``): WGS-84 geodetic → ENU of the datum; h(x) = p + v·Δt + C_nb·l
+  (l = antenna lever arm in ``imu_link``, Δt from the last sample to the fix), so
+  H = [I, Δt·I, −[(C_nb·l)×], 0, 0]; R from the message (DIAGONAL_KNOWN, KNOWN, APPROXIMATED as
+  given; UNKNOWN → ``gps_unknown_sigma_m``).
+- **GPS velocity** (``gps/vel``, ENU): H = [0, I, 0, 0, 0], R from the message.
+- **Zero velocity and zero angular rate** (ZUPT/ZARU) when the rest detector fires: the
+  standard deviations of the raw accelerometers and gyros over ``rest_window_s`` are below their
+  thresholds and the estimated speed below ``rest_max_speed_m_s`` (a car at constant speed on a
+  smooth road is quiet too). ZARU: the corrected rate at rest is the gyro offset error
+  (y = ω̂ = δb_g, H = [0, 0, 0, 0, I]). With ``righting_gate: rest`` the righting loop is held off
+  unless the detector says rest (motion is no longer taken for tilt).
+- **Coarse heading from the GPS course** at the first motion above ``heading_min_speed_m_s``
+  (the forward axis is taken along the ground track): the attitude is turned about the
+  vertical by the difference, so a wrong ``initial_heading_deg`` (even by 180°) is fixed; the
+  filter refines the heading from the velocity updates in accelerations and turns.
+
+Gating: an update whose normalised innovation squared rᵀS⁻¹r exceeds ``gps_gate_chi2`` is
+rejected and counted (never absorbed); after ``gps_max_rejections`` rejections in a row (the
+solution drifted away during an outage, or a bad start) the position and velocity are reset
+to the GPS and the reset counted. NO_FIX, non-finite values, zero or negative covariances,
+fixes older than ``gps_max_age_s`` or more than ``gps_max_future_s`` ahead of the newest IMU
+sample are ignored and counted.
+
+Delayed measurements (the IMU runs ahead of a fix by the receiver's latency): **state history
+and re-propagation**. Every ``step_s`` of IMU time the core snapshots its state record, P and
+this object's state; the navigated samples of the last ``gps_max_age_s`` are kept. A
+measurement stamped after the newest sample waits in a queue and is applied when the IMU
+reaches its stamp; one stamped before it rolls the solution back to the snapshot before its
+stamp and re-navigates the kept samples with every measurement of that span in stamp order. So
+the solution does not depend on when a fix arrives (live == ``ins replay``) — except the
+temperature correction, which keeps its newest value over the re-navigated span (it changes
+over minutes).
+
+Datum: ``odom`` keeps its origin at the position of initialisation; its geodetic position is
+the ``datum`` parameter, else the mean of the fixes stamped inside the initialisation window,
+else the first fix after it moved by the solution's position at that fix.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ins_nav_core.errors_model import kalman_update
+from ins_nav_core.step import apply_correction, propagate_now, rotate_heading
+from ins_sim.geodesy import geodetic_to_enu
+
+if TYPE_CHECKING:
+    from ins_nav_core.core import NavCore
+
+__all__ = ["Aiding", "AidingConfig", "AidingCounters", "GpsFix", "GpsVelocity"]
+
+Float = NDArray[np.float64]
+COV_UNKNOWN, COV_APPROXIMATED, COV_DIAGONAL_KNOWN, COV_KNOWN = 0, 1, 2, 3
+STATUS_NO_FIX = -1
+
+
+@dataclass(frozen=True, slots=True)
+class AidingConfig:
+    gps_aiding: bool = True
+    zupt: bool = True
+    righting_gate: str = "rest"  # "rest" or "accel" (the paper's)
+    step_s: float = 0.1
+    rest_window_s: float = 0.5
+    rest_accel_stddev_m_s2: float = 0.1
+    rest_rate_stddev_rad_s: float = 0.01
+    rest_max_speed_m_s: float = 0.5
+    zupt_sigma_m_s: float = 0.02
+    zaru_sigma_rad_s: float = 0.002
+    gps_gate_chi2: float = 16.3
+    gps_max_rejections: int = 5
+    gps_unknown_sigma_m: float = 5.0
+    gps_max_age_s: float = 2.0
+    gps_max_future_s: float = 1.0
+    lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    heading_from_course: bool = True
+    heading_min_speed_m_s: float = 3.0
+    datum: tuple[float, ...] = ()
+
+    @property
+    def active(self) -> bool:
+        """Whether anything here runs (else the core is the paper's pure strapdown)."""
+        return self.gps_aiding or self.zupt or self.righting_gate == "rest"
+
+
+@dataclass(frozen=True, slots=True)
+class GpsFix:
+    t_ns: int
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    cov_enu_m2: tuple[float, ...]  # 3×3 row-major
+    cov_type: int
+    status: int
+
+
+@dataclass(frozen=True, slots=True)
+class GpsVelocity:
+    t_ns: int
+    vel_enu_m_s: tuple[float, float, float]
+    cov_m2_s2: tuple[float, ...]  # 3×3 row-major
+
+
+@dataclass
+class AidingCounters:
+    fixes: int = 0
+    fixes_used: int = 0
+    velocities: int = 0
+    velocities_used: int = 0
+    rejected_no_fix: int = 0
+    rejected_invalid: int = 0
+    rejected_stale: int = 0
+    rejected_future: int = 0
+    rejected_not_navigating: int = 0
+    rejected_innovation: int = 0
+    gps_resets: int = 0
+    zupts: int = 0
+    rollbacks: int = 0
+    heading_alignments: int = 0
+
+
+@dataclass
+class _Dynamic:
+    """What a snapshot must restore besides the state record and P."""
+
+    next_step_ns: int = 0
+    steps: list[Float] = field(default_factory=list)  # per-step sums (n, Σx 6, Σx² 6)
+    acc: Float = field(default_factory=lambda: np.zeros(13))
+    last_zupt_ns: int = -(2**62)
+    at_rest: bool = False
+    heading_aligned: bool = False
+    rejections_in_row: int = 0
+    last_update_ns: int | None = None
+    last_nis: float = 0.0
+
+
+def _skew(v: Float) -> Float:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+class Aiding:
+    """The filter's measurements, rest detector, datum and state history for one core."""
+
+    def __init__(self, config: AidingConfig, core: NavCore) -> None:
+        self.config = config
+        self.core = core
+        self.counters = AidingCounters()
+        self.datum: tuple[float, float, float] | None = None
+        self._init_fixes: list[GpsFix] = []
+        self._counting = True
+        self.reset()
+
+    # ------------------------------------------------------------------ lifecycle
+    def reset(self) -> None:
+        self.dyn = _Dynamic()
+        self._queue: list[tuple[int, int, Any]] = []  # (stamp, seq, measurement) not applied yet
+        self._applied: list[tuple[int, int, Any]] = []  # applied, kept for re-propagation
+        self._seq = 0
+        self._recount: set[int] = set()  # measurements re-applied by a roll-back: counted once
+        self._rerun = False
+        self._snaps: list[tuple[int, Any, Float, _Dynamic, list[tuple[int, int, Any]]]] = []
+        self._hist_t: list[NDArray[np.int64]] = []
+        self._hist_imu: list[Float] = []
+        self.datum = None if not self.config.datum else (
+            float(self.config.datum[0]), float(self.config.datum[1]), float(self.config.datum[2]))
+        self._init_fixes = []
+
+    def on_initialised(self, t_ns: int) -> None:
+        """The window ended with a solution at ``t_ns``: datum, history and steps start."""
+        self.reset_history(t_ns)
+        if self.datum is None and self._init_fixes:
+            lat = float(np.mean([f.lat_deg for f in self._init_fixes]))
+            lon = float(np.mean([f.lon_deg for f in self._init_fixes]))
+            alt = float(np.mean([f.alt_m for f in self._init_fixes]))
+            self.datum = (lat, lon, alt)
+        self._init_fixes = []
+        self._set_allowed()
+
+    def reset_history(self, t_ns: int) -> None:
+        self.dyn = _Dynamic(next_step_ns=t_ns)
+        self._queue = [m for m in self._queue if m[0] > t_ns]
+        self._applied, self._snaps, self._hist_t, self._hist_imu = [], [], [], []
+
+    # ------------------------------------------------------------------ measurements in
+    def add_fix(self, fix: GpsFix) -> None:
+        self.counters.fixes += 1
+        if fix.status <= STATUS_NO_FIX:
+            self.counters.rejected_no_fix += 1
+            return
+        cov = np.asarray(fix.cov_enu_m2, dtype=np.float64).reshape(3, 3)
+        if fix.cov_type == COV_UNKNOWN:
+            cov = np.eye(3) * self.config.gps_unknown_sigma_m ** 2
+        ok = (math.isfinite(fix.lat_deg) and math.isfinite(fix.lon_deg)
+              and math.isfinite(fix.alt_m) and abs(fix.lat_deg) <= 90.0
+              and abs(fix.lon_deg) <= 180.0 and bool(np.isfinite(cov).all())
+              and bool((np.diag(cov) > 0.0).all()))
+        if not ok:
+            self.counters.rejected_invalid += 1
+            return
+        from ins_nav_core.core import NavPhase
+
+        if self.core.phase is NavPhase.INITIALISING:
+            self._init_fixes.append(fix)
+            return
+        if not self.config.gps_aiding:
+            return
+        self._queue_measurement(fix.t_ns, fix)
+
+    def add_velocity(self, vel: GpsVelocity) -> None:
+        self.counters.velocities += 1
+        cov = np.asarray(vel.cov_m2_s2, dtype=np.float64).reshape(3, 3)
+        v = np.asarray(vel.vel_enu_m_s, dtype=np.float64)
+        if not (np.isfinite(v).all() and np.isfinite(cov).all() and (np.diag(cov) > 0).all()):
+            self.counters.rejected_invalid += 1
+            return
+        if not self.config.gps_aiding:
+            return
+        self._queue_measurement(vel.t_ns, vel)
+
+    def _queue_measurement(self, t_ns: int, m: Any) -> None:
+        from ins_nav_core.core import NavPhase
+
+        core = self.core
+        t_last = core.t_prev_ns
+        if core.phase is not NavPhase.NAVIGATING or t_last is None:
+            self.counters.rejected_not_navigating += 1
+            return
+        if t_ns > t_last + self.config.gps_max_future_s * 1e9:
+            self.counters.rejected_future += 1
+            return
+        oldest = self._snaps[0][0] if self._snaps else t_last
+        if t_ns < oldest or t_ns < t_last - self.config.gps_max_age_s * 1e9:
+            self.counters.rejected_stale += 1
+            return
+        self._seq += 1
+        item = (int(t_ns), self._seq, m)
+        self._queue.append(item)
+        self._queue.sort(key=lambda x: (x[0], x[1]))
+        if t_ns <= t_last:
+            self._rollback(int(t_ns))
+
+    # ------------------------------------------------------------------ the core's loop
+    def next_stop_ns(self) -> int:
+        """The compiled loop stops before the first sample at or after this stamp."""
+        nxt = self.dyn.next_step_ns
+        if self._queue:
+            nxt = min(nxt, self._queue[0][0])
+        return nxt
+
+    def before_sample(self, t_ns: int) -> None:
+        """Called before navigating the sample at ``t_ns`` (the state is at the previous one)."""
+        d = self.dyn
+        while self._queue and self._queue[0][0] <= t_ns:
+            item = self._queue.pop(0)
+            self._counting = item[1] not in self._recount
+            self._apply(item)
+            self._recount.discard(item[1])
+            self._applied.append(item)
+        if t_ns >= d.next_step_ns:
+            self._end_step(t_ns)
+
+    def after_block(self, t_ns: NDArray[np.int64], imu: Float) -> None:
+        """The samples just navigated (one step at most): rest statistics and history."""
+        if len(t_ns) == 0:
+            return
+        acc = self.dyn.acc
+        acc[0] += len(t_ns)
+        acc[1:7] += imu.sum(axis=0)
+        acc[7:13] += (imu * imu).sum(axis=0)
+        self._hist_t.append(t_ns.copy())
+        self._hist_imu.append(imu.copy())
+
+    # ------------------------------------------------------------------ steps
+    def _end_step(self, t_ns: int) -> None:
+        d = self.dyn
+        cfg = self.config
+        if d.acc[0] > 0:
+            d.steps.append(d.acc.copy())
+        d.acc = np.zeros(13)
+        keep = max(1, round(cfg.rest_window_s / cfg.step_s))
+        if len(d.steps) > keep:
+            del d.steps[:-keep]
+        d.at_rest = self._rest(keep)
+        self._set_allowed()
+        if (cfg.zupt and d.at_rest
+                and (t_ns - d.last_zupt_ns) * 1e-9 >= cfg.rest_window_s - 0.5 * cfg.step_s):
+            self._zupt()
+            d.last_zupt_ns = t_ns
+        d.next_step_ns = t_ns + round(cfg.step_s * 1e9)
+        self._snapshot()
+        self._trim(t_ns)
+
+    def _rest(self, keep: int) -> bool:
+        d = self.dyn
+        if len(d.steps) < keep:
+            return False
+        tot = np.sum(d.steps, axis=0)
+        n = tot[0]
+        if n < 3:
+            return False
+        mean = tot[1:7] / n
+        var = np.maximum(tot[7:13] / n - mean * mean, 0.0)
+        sa = math.sqrt(float(var[0:3].sum()))
+        sw = math.sqrt(float(var[3:6].sum()))
+        speed = float(np.linalg.norm(self.core._st[0]["vel_enu_m_s"]))
+        return (sa < self.config.rest_accel_stddev_m_s2
+                and sw < self.config.rest_rate_stddev_rad_s
+                and speed < self.config.rest_max_speed_m_s)
+
+    def _set_allowed(self) -> None:
+        s = self.core._st[0]
+        s["righting_allowed"] = 1.0 if (self.config.righting_gate == "accel"
+                                        or self.dyn.at_rest) else 0.0
+
+    def _zupt(self) -> None:
+        core, cfg, d = self.core, self.config, self.dyn
+        s = core._st[0]
+        tot = np.sum(d.steps, axis=0)
+        mean_rate = tot[4:7] / tot[0]
+        use_k = s["comp_on"] != 0.0 and s["has_temp"] != 0
+        k = s["comp"][3:6] if use_k else np.zeros(3)
+        w_hat = mean_rate - s["gyro_bias_rad_s"] - k - s["righting_bias_rad_s"]
+        H = np.zeros((6, 15))
+        H[0:3, 3:6] = np.eye(3)
+        H[3:6, 12:15] = np.eye(3)
+        r = np.concatenate([-s["vel_enu_m_s"], w_hat])
+        R = np.diag([cfg.zupt_sigma_m_s ** 2] * 3 + [cfg.zaru_sigma_rad_s ** 2] * 3)
+        self._update(H, r, R, gate=False)
+        if not self._rerun:
+            self.counters.zupts += 1
+
+    # ------------------------------------------------------------------ updates
+    def _update(self, H: Float, r: Float, R: Float, gate: bool) -> bool:
+        core = self.core
+        propagate_now(core._st, core._cfg, core.errors.P)
+        P = core.errors.P
+        S = H @ P @ H.T + R
+        try:
+            nis = float(r @ np.linalg.solve(S, r))
+        except np.linalg.LinAlgError:
+            self.counters.rejected_invalid += 1
+            return False
+        self.dyn.last_nis = nis / len(r)
+        if gate and not nis <= self.config.gps_gate_chi2:
+            return False
+        dx = kalman_update(P, np.ascontiguousarray(H), np.ascontiguousarray(r),
+                           np.ascontiguousarray(R))
+        if not np.isfinite(dx).all():
+            core.errors.reset()
+            self.counters.rejected_invalid += 1
+            return False
+        apply_correction(core._st, core._cfg, dx)
+        return True
+
+    def _apply(self, item: tuple[int, int, Any]) -> None:
+        t_m, _, m = item
+        if isinstance(m, GpsFix):
+            self._apply_fix(t_m, m)
+        else:
+            self._apply_velocity(t_m, m)
+
+    def _apply_fix(self, t_m: int, fix: GpsFix) -> None:
+        core = self.core
+        s = core._st[0]
+        dt = max(0.0, (t_m - int(s["t_prev_ns"])) * 1e-9)
+        c = s["c_nb"].reshape(3, 3)
+        cl = c @ np.asarray(self.config.lever_arm_m)
+        pred = s["pos_enu_m"] + s["vel_enu_m_s"] * dt + cl
+        if self.datum is None:  # odom origin = the position of initialisation
+            from ins_sim.geodesy import enu_to_geodetic
+
+            lat, lon, alt = enu_to_geodetic(-pred, (fix.lat_deg, fix.lon_deg, fix.alt_m))
+            self.datum = (float(lat), float(lon), float(alt))
+        z = geodetic_to_enu(fix.lat_deg, fix.lon_deg, fix.alt_m, self.datum)
+        cov = np.asarray(fix.cov_enu_m2, dtype=np.float64).reshape(3, 3)
+        if fix.cov_type == COV_UNKNOWN:
+            cov = np.eye(3) * self.config.gps_unknown_sigma_m ** 2
+        elif fix.cov_type != COV_KNOWN:
+            cov = np.diag(np.diag(cov))
+        H = np.zeros((3, 15))
+        H[:, 0:3] = np.eye(3)
+        H[:, 3:6] = dt * np.eye(3)
+        H[:, 6:9] = -_skew(cl)
+        if self._update(H, np.asarray(z - pred, dtype=np.float64), cov, gate=True):
+            self._accepted(t_m)
+            self.counters.fixes_used += self._counting
+        else:
+            self._rejected(z - cl, None, cov)
+
+    def _apply_velocity(self, t_m: int, vel: GpsVelocity) -> None:
+        core = self.core
+        s = core._st[0]
+        v = np.asarray(vel.vel_enu_m_s, dtype=np.float64)
+        cov = np.asarray(vel.cov_m2_s2, dtype=np.float64).reshape(3, 3)
+        if self.config.heading_from_course and not self.dyn.heading_aligned:
+            self._align_heading(v, cov)
+        H = np.zeros((3, 15))
+        H[:, 3:6] = np.eye(3)
+        if self._update(H, v - s["vel_enu_m_s"], cov, gate=True):
+            self._accepted(t_m)
+            self.counters.velocities_used += self._counting
+        else:
+            self._rejected(None, v, cov)
+
+    def _accepted(self, t_m: int) -> None:
+        self.dyn.rejections_in_row = 0
+        self.dyn.last_update_ns = t_m
+
+    def _rejected(self, pos: Float | None, vel: Float | None, cov: Float) -> None:
+        self.counters.rejected_innovation += self._counting
+        d = self.dyn
+        d.rejections_in_row += 1
+        if d.rejections_in_row < self.config.gps_max_rejections:
+            return
+        # The solution is far from a consistent GPS: take the GPS and start the filter again.
+        core = self.core
+        s = core._st[0]
+        P = core.errors.P
+        if pos is not None:
+            s["pos_enu_m"] = pos
+            P[0:3, :] = 0.0
+            P[:, 0:3] = 0.0
+            P[0:3, 0:3] = cov
+        if vel is not None:
+            s["vel_enu_m_s"] = vel
+            P[3:6, :] = 0.0
+            P[:, 3:6] = 0.0
+            P[3:6, 3:6] = cov
+        d.rejections_in_row = 0
+        self.counters.gps_resets += 1
+
+    def _align_heading(self, v: Float, cov: Float) -> None:
+        speed = float(math.hypot(v[0], v[1]))
+        if speed < self.config.heading_min_speed_m_s:
+            return
+        core = self.core
+        s = core._st[0]
+        c = s["c_nb"].reshape(3, 3)
+        yaw_fwd = math.atan2(c[1, 0], c[0, 0])  # ENU yaw of the forward axis
+        delta = math.atan2(v[1], v[0]) - yaw_fwd
+        delta = math.atan2(math.sin(delta), math.cos(delta))
+        rotate_heading(core._st, core._cfg, delta)
+        s["vel_enu_m_s"] = v
+        P = core.errors.P
+        P[3:6, :] = 0.0
+        P[:, 3:6] = 0.0
+        P[3:6, 3:6] = cov
+        P[8, :] = 0.0
+        P[:, 8] = 0.0
+        P[8, 8] = math.radians(5.0) ** 2 + float(cov[0, 0] + cov[1, 1]) / speed ** 2
+        self.dyn.heading_aligned = True
+        self.counters.heading_alignments += 1
+
+    # ------------------------------------------------------------------ history
+    def _snapshot(self) -> None:
+        core = self.core
+        s = core._st
+        self._snaps.append((int(s[0]["t_prev_ns"]), s.copy(), core.errors.P.copy(),
+                            copy.deepcopy(self.dyn), list(self._applied)))
+
+    def _trim(self, t_ns: int) -> None:
+        horizon = t_ns - round(self.config.gps_max_age_s * 1e9)
+        while len(self._snaps) > 1 and self._snaps[1][0] <= horizon:
+            self._snaps.pop(0)
+        if not self._snaps:
+            return
+        t0 = self._snaps[0][0]
+        while self._hist_t and self._hist_t[0][-1] <= t0:
+            self._hist_t.pop(0)
+            self._hist_imu.pop(0)
+        self._applied = [a for a in self._applied if a[0] > t0]
+
+    def _rollback(self, t_m: int) -> None:
+        """Re-navigate from the snapshot before ``t_m`` with the measurement in the queue."""
+        k = max((i for i, sn in enumerate(self._snaps) if sn[0] < t_m), default=None)
+        if k is None:
+            return
+        t_snap, st, P, dyn, applied_then = self._snaps[k]
+        core = self.core
+        s = core._st[0]
+        keep = {f: s[f].copy() for f in ("comp", "comp_on", "t_temp_ns", "has_temp",
+                                          "righting_on")}
+        redo = [a for a in self._applied if a not in applied_then]
+        t_all = np.concatenate(self._hist_t) if self._hist_t else np.zeros(0, np.int64)
+        imu_all = np.concatenate(self._hist_imu) if self._hist_imu else np.zeros((0, 6))
+        sel = t_all > t_snap
+        t_re, imu_re = t_all[sel], imu_all[sel]
+        core._st[:] = st
+        for f, v in keep.items():
+            core._st[0][f] = v
+        core.errors.P[:] = P
+        self.dyn = copy.deepcopy(dyn)
+        self._queue = sorted(self._queue + redo, key=lambda x: (x[0], x[1]))
+        self._applied = list(applied_then)
+        self._snaps = self._snaps[:k]
+        self._hist_t = [t_all[~sel]] if (~sel).any() else []
+        self._hist_imu = [imu_all[~sel]] if (~sel).any() else []
+        self.counters.rollbacks += 1
+        self._recount = {a[1] for a in redo}
+        self._rerun = True
+        try:
+            core.renavigate(t_re, imu_re)
+        finally:
+            self._rerun = False
+
+    # ------------------------------------------------------------------ views
+    def status(self) -> dict[str, object]:
+        c = self.counters
+        d = self.dyn
+        t = self.core.t_prev_ns
+        age = (None if d.last_update_ns is None or t is None
+               else round((t - d.last_update_ns) * 1e-9, 3))
+        s = self.core._st[0]
+        return {
+            "gps_aiding": self.config.gps_aiding,
+            "aiding_state": ("aided" if age is not None and age < 3.0 else
+                             "dead reckoning" if d.last_update_ns is not None else "no gps yet"),
+            "last_update_age_s": age,
+            "normalised_innovation": round(d.last_nis, 3),
+            "at_rest": d.at_rest,
+            "heading_aligned": d.heading_aligned,
+            "datum": self.datum,
+            "accel_bias_m_s2": tuple(round(float(b), 5) for b in s["accel_bias_m_s2"]),
+            "gyro_bias_rad_s": tuple(round(float(b), 6) for b in s["gyro_bias_rad_s"]),
+            **{f"gps_{k}": v for k, v in vars(c).items()},
+        }
