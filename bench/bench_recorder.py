@@ -394,6 +394,62 @@ def _stop_time() -> Iterator[object]:
                  None, "", "< 2")
 
 
+def _bringup_loaded() -> Iterator[object]:
+    """ins bringup --record started N times beside two busy processes: starts, samples lost."""
+    import numpy as np
+
+    from benchcase import Figure
+    from ins_bag.reader import BagReader
+    from ins_bag.writer import header_stamp_ns
+
+    runs = int(os.environ.get("INS_BENCH_BRINGUP_N", "5"))
+    ok = 0
+    missing_total = 0
+    lags: list[float] = []
+    with tempfile.TemporaryDirectory(prefix="bench_bringup_") as d:
+        tmp = Path(d)
+        busy = [_popen(_helper("busy"), tmp / f"busy{k}.log") for k in range(2)]
+        try:
+            for k in range(runs):
+                bag = tmp / f"run{k}.mcap"
+                log = tmp / f"bringup{k}.log"
+                p = _popen([_ins(), "bringup", "--record", str(bag), "--duration", "15",
+                            "--work-dir", str(tmp / f"work{k}")], log)
+                try:
+                    rc = p.wait(timeout=120)
+                except subprocess.TimeoutExpired:
+                    rc = _stop(p)
+                counts: dict[str, int] = {}
+                if bag.is_file():
+                    with BagReader(bag) as r:
+                        counts = r.message_counts()
+                        st = np.array([header_stamp_ns(m.data)
+                                       for m in r.messages(["/imu/data_raw"])], dtype=np.int64)
+                    if len(st) > 1:
+                        steps = np.rint(np.diff(st) / (1e9 / 300.0)).astype(np.int64)
+                        missing_total += int(np.sum(steps - 1))
+                daq_log = (tmp / f"work{k}" / "logs" / "daq_node.log")
+                text = daq_log.read_text(errors="replace") if daq_log.is_file() else ""
+                lag = [float(w.split()[0]) for w in text.split("started")[1:]
+                       if "after sim_start_time_s" in w[:60]]
+                lags += lag
+                good = rc == 0 and counts.get("/ins/odom", 0) > 0
+                ok += good
+                print(f"[bench]   bringup {k}: rc {rc}, {counts.get('/imu/data_raw', 0)} imu, "
+                      f"{counts.get('/ins/odom', 0)} odom"
+                      + (f", daq_node started {lag[0]:.1f} s late" if lag else ""),
+                      file=sys.stderr, flush=True)
+        finally:
+            for b in busy:
+                _stop(b, signal.SIGKILL)
+    yield Figure(f"bring-ups that started and navigated ({runs} runs, 2 busy processes)",
+                 ok, "runs", runs, "runs", "all")
+    yield Figure("imu/data_raw samples missing in those bags", missing_total, "samples", None,
+                 "", "0")
+    yield Figure("late starts of daq_node caught up (max lag)", round(max(lags, default=0.0), 2),
+                 "s", len(lags), "late starts", "never refused")
+
+
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT / "tests"))
     sys.exit(main())
@@ -403,3 +459,4 @@ else:
     case("recorder.throughput")(_throughput)  # type: ignore[arg-type]
     case("recorder.soak_2khz_busy")(_soak)  # type: ignore[arg-type]
     case("reliability.stop_time")(_stop_time)  # type: ignore[arg-type]
+    case("reliability.bringup_loaded")(_bringup_loaded)  # type: ignore[arg-type]
