@@ -127,3 +127,15 @@ def test_node_arguments_are_one_line_errors(exe: str, args: list[str], words: st
     assert rc != 0
     line = _one_line(out)
     assert line.startswith(f"{exe}: error:") and words in line, out
+
+
+@pytest.mark.parametrize("text", ["a: [\n", "- 1\n"])
+def test_bringup_with_a_garbage_params_file(text: str, tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    code, err = _ins(capsys, "bringup", "--params-file", f"daq_node={bad}", "--work-dir",
+                     str(tmp_path / "work"))
+    assert code == 2
+    assert str(bad) in _one_line(err)
+    assert not (tmp_path / "work").exists()  # refused before anything started

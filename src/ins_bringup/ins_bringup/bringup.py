@@ -213,6 +213,9 @@ def options_from_args(args: argparse.Namespace) -> BringupOptions:
             raise ConfigError(f"--params-file: unknown node {node!r}")
         if not Path(path).is_file():
             raise ConfigError(f"--params-file: no such file {path}")
+        from ins_common.ros.runner import check_ros_args
+
+        check_ros_args(["--ros-args", "--params-file", path])  # not YAML: one line, now
         opts.params_files.setdefault(node, []).append(Path(path))
     if opts.hardware and opts.gps and not opts.port:
         raise ConfigError("--hardware needs --port PATH for the GPS receiver (or --no-gps)")
