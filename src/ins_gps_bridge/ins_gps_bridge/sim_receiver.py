@@ -117,6 +117,9 @@ class SimReceiverConfig:
     nmea: bool = True
     ubx_nav: bool = False  # UBX-NAV-PVT (+ NAV-COV with ubx_cov) before the NMEA of each epoch
     ubx_cov: bool = True
+    stall_s: float = 0.0  # the writer stops this long inside every stall_every-th epoch …
+    stall_every: int = 0  # … (0 = never) after its stall_after-th sentence (a USB stall)
+    stall_after: int = 2
 
     def __post_init__(self) -> None:
         if self.style not in STYLES:
@@ -518,7 +521,8 @@ def serial_stream(truth: Any, duration_s: float, config: SimReceiverConfig | Non
     ``config.baud`` (a receiver that cannot send an epoch within its period falls behind, as a
     real one would); a reader gets ``chunk_bytes`` at a time (a UART FIFO / USB packet), never
     across a sentence end. ``stalls``: ``(epoch k, after piece i, seconds)`` — the line stops for
-    that long after the i-th sentence (or frame) of epoch k (a USB or scheduler stall).
+    that long after the i-th sentence (or frame) of epoch k (a USB or scheduler stall), besides
+    the ``stall_*`` stalls of the config (which :class:`SimReceiver` makes in real time too).
     """
     cfg = config if config is not None else SimReceiverConfig()
     if cfg.baud <= 0:
@@ -528,6 +532,11 @@ def serial_stream(truth: Any, duration_s: float, config: SimReceiverConfig | Non
     st = _State(np.random.default_rng(cfg.seed))
     byte_s = 10.0 / cfg.baud
     stall = {(k, i): s for k, i, s in stalls}
+    n_epochs = math.ceil(duration_s * cfg.rate_hz - 1e-9)
+    for k in range(n_epochs):
+        at = _stall_at(cfg, k)
+        if at is not None:
+            stall.setdefault((k, at[0]), at[1])
     out: list[tuple[float, bytes]] = []
     t_line = 0.0  # when the line is free again
     for k in range(math.ceil(duration_s * cfg.rate_hz - 1e-9)):
@@ -707,7 +716,7 @@ class SimReceiver:
             if not _in(cfg.outages, t):
                 if cfg.baud > 0:
                     start = max(line_free, t0 + t + cfg.output_delay_s)
-                    line_free = self._write_paced(pieces, start)
+                    line_free = self._write_paced(pieces, start, _stall_at(cfg, k))
                     if line_free < 0:
                         return
                 else:
@@ -715,16 +724,20 @@ class SimReceiver:
                 self.epochs_written += 1
             k += 1
 
-    def _write_paced(self, pieces: list[bytes], start: float) -> float:
+    def _write_paced(self, pieces: list[bytes], start: float,
+                     stall: tuple[int, float] | None = None) -> float:
         """Write piece by piece, each when its last byte would have left the wire at the baud
-        rate; returns when the line is free (−1 when stopped)."""
+        rate (and ``stall`` = (after piece i, seconds)); returns when the line is free (−1 when
+        stopped)."""
         byte_s = 10.0 / self.config.baud
         t = start
-        for piece in pieces:
+        for i, piece in enumerate(pieces):
             t += len(piece) * byte_s
             if self._stop.wait(timeout=max(0.0, t - time.monotonic())):
                 return -1.0
             self._write(piece)
+            if stall is not None and stall[0] == i:
+                t += stall[1]
         return t
 
 
@@ -742,6 +755,12 @@ def start_sim_receiver(truth: Any, link: str | os.PathLike[str] | None = None,
         rx.close()
         raise
     return rx, path
+
+
+def _stall_at(cfg: SimReceiverConfig, k: int) -> tuple[int, float] | None:
+    if cfg.stall_every > 0 and cfg.stall_s > 0 and k % cfg.stall_every == 0:
+        return cfg.stall_after, cfg.stall_s
+    return None
 
 
 def replay_serial(chunks: Sequence[tuple[float, bytes]], decoder: Any,
