@@ -231,6 +231,7 @@ def test_ubx_nav_pvt_and_cov_exact_with_or_without_nmea(nmea: bool) -> None:
     assert c.ubx_frames == 2 * int(DURATION_S)
     if nmea:  # every sentence was read too; NMEA epochs gave way to NAV-PVT
         assert c.sentences_ok == c.sentences > 0 and c.nmea_superseded >= int(DURATION_S) - 1
+    assert c.epochs == int(DURATION_S) and c.fixes + c.no_fix_epochs == c.epochs
     for f, (_, data) in zip(fixes, nmea_stream(TRUTH, DURATION_S, cfg), strict=True):
         pvt, cov = _pvt_fields(data)
         assert f.source == "ubx" and f.sentence_types == ("NAV-PVT", "NAV-COV")
@@ -270,3 +271,32 @@ def test_ubx_config_frames_are_valid_cfg_valset() -> None:
     msg = UBXReader.parse(ubx_config_frames(5.0), msgmode=SET)
     assert msg.identity == "CFG-VALSET" and msg.CFG_RATE_MEAS == 200
     assert msg.CFG_MSGOUT_UBX_NAV_PVT_UART1 == 1 and msg.CFG_MSGOUT_UBX_NAV_COV_USB == 1
+
+
+def test_nmea_before_ubx_in_the_same_epoch_still_gives_one_fix() -> None:
+    """A receiver configured to send its NMEA before the UBX frames: one fix per epoch, from
+    NAV-PVT once one has been seen (the first epoch may come from either)."""
+    cfg = SimReceiverConfig(style="ublox_f9", baud=115200, ubx_nav=True, ubx_first=False)
+    dec = GpsStreamDecoder()
+    fixes = [f for _, f in replay_serial(serial_stream(TRUTH, DURATION_S, cfg, STALLS), dec)]
+    tods = [f.utc_time_of_day_s for f in fixes]
+    assert len(tods) == len(set(tods)) == int(DURATION_S)
+    assert all(f.source == "ubx" for f in fixes[1:])
+    assert dec.counters.nmea_superseded >= int(DURATION_S) - 1
+
+
+def test_a_nav_pvt_for_a_time_already_published_from_nmea_is_dropped() -> None:
+    from ins_gps_bridge.sim_receiver import nmea_epoch, ubx_nav_frames
+
+    cfg = SimReceiverConfig(style="ublox_m8", ubx_cov=False)
+    dec = GpsStreamDecoder()
+    nmea = ("\r\n".join(nmea_epoch(0, TRUTH, cfg)) + "\r\n").encode()
+    assert dec.feed(nmea, 0) == []
+    (first,) = dec.poll(400_000_000)  # quiet: the NMEA epoch is published
+    assert first.source == "nmea"
+    (pvt,) = ubx_nav_frames(0, TRUTH, cfg)
+    assert dec.feed(pvt, 500_000_000) == [] and dec.poll(900_000_000) == []
+    assert dec.counters.nmea_superseded == 1 and dec.counters.epochs == 1
+    (pvt1,) = ubx_nav_frames(1, TRUTH, cfg)
+    (second,) = dec.feed(pvt1, 1_000_000_000)  # the next epoch: NAV-PVT alone, at once
+    assert second.source == "ubx"

@@ -142,7 +142,7 @@ class NmeaCounters:
     ubx_frames: int = 0
     ubx_checksum_errors: int = 0
     ubx_unused: int = 0
-    nmea_superseded: int = 0  # NMEA epochs not published because UBX NAV-PVT gives the fixes
+    nmea_superseded: int = 0  # epochs of one source (mostly NMEA) not published: UBX gave them
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)

@@ -501,8 +501,9 @@ class GpsStreamDecoder:
     """Framer + interpreters: feed raw serial bytes with their receive time, get fixes.
 
     A mixed UBX + NMEA stream: every sentence and frame is read; while NAV-PVT frames arrive
-    (within 3 s) they give the fixes and the NMEA epochs are counted (``nmea_superseded``), so
-    there is still one fix per receiver epoch.
+    (within 3 s) they give the fixes and the NMEA epochs are counted (``nmea_superseded``); a
+    fix of one source for the receiver time just published by the other is dropped too, so
+    there is one fix per receiver epoch whatever the order of the two outputs.
     """
 
     def __init__(self, config: InterpreterConfig | None = None) -> None:
@@ -513,48 +514,64 @@ class GpsStreamDecoder:
         self.framer = NmeaFramer(self.counters, self.config.max_line_length)
         self.interpreter = NmeaInterpreter(self.config, self.counters)
         self.ubx = UbxInterpreter(self.counters)
+        self._last_out: GpsFix | None = None
 
     def feed(self, data: bytes, rx_t_ns: int) -> list[GpsFix]:
-        out: list[GpsFix] = []
         lines = self.framer.feed(data, rx_t_ns)
+        out = self._framed(lines, rx_t_ns)
+        self.interpreter.clock.bytes_at(rx_t_ns)
+        return self._unique(out)
+
+    def _framed(self, lines: list[str], rx_t_ns: int) -> list[GpsFix]:
+        out: list[GpsFix] = []
         for line, start in zip(lines, self.framer.starts, strict=True):
             out.extend(self._nmea(self.interpreter.feed_line(line, rx_t_ns, start), rx_t_ns))
         for frame, start in self.framer.take_frames():
             out.extend(self.ubx.feed_frame(frame, start))
-        self.interpreter.clock.bytes_at(rx_t_ns)
         return out
+
+    def _drop(self, fixes: list[GpsFix]) -> None:
+        c = self.counters
+        c.nmea_superseded += len(fixes)
+        c.epochs -= len(fixes)  # counted once, as the epochs of the other source
+        c.fixes -= sum(f.has_fix for f in fixes)
+        c.no_fix_epochs -= sum(not f.has_fix for f in fixes)
 
     def _nmea(self, fixes: list[GpsFix], now_ns: int) -> list[GpsFix]:
         last = self.ubx.last_pvt_rx_ns
         if fixes and last is not None and now_ns - last < _UBX_HOLD_NS:
-            self.counters.nmea_superseded += len(fixes)
+            self._drop(fixes)
             return []
         return fixes
+
+    def _unique(self, fixes: list[GpsFix]) -> list[GpsFix]:
+        out: list[GpsFix] = []
+        for f in fixes:
+            prev = self._last_out
+            if (prev is not None and prev.source != f.source
+                    and prev.utc_time_of_day_s is not None and f.utc_time_of_day_s is not None
+                    and abs(prev.utc_time_of_day_s - f.utc_time_of_day_s) < 1e-3):
+                self._drop([f])
+                continue
+            self._last_out = f
+            out.append(f)
+        return out
 
     def poll(self, now_ns: int) -> list[GpsFix]:
         out = self._nmea(self.interpreter.poll(now_ns), now_ns)
         if self.interpreter.clock.quiet_since_ns(now_ns) > self.interpreter.clock.gap_ns():
             out += self.ubx.poll_quiet()
             if self.framer.pending:
-                out += self._feed_flushed(now_ns)
-        return out
-
-    def _feed_flushed(self, now_ns: int) -> list[GpsFix]:
-        out: list[GpsFix] = []
-        lines = self.framer.flush()
-        for line, start in zip(lines, self.framer.starts, strict=True):
-            out.extend(self._nmea(self.interpreter.feed_line(line, now_ns, start), now_ns))
-        for frame, start in self.framer.take_frames():
-            out.extend(self.ubx.feed_frame(frame, start))
-        return out
+                out += self._framed(self.framer.flush(), now_ns)
+        return self._unique(out)
 
     def flush(self) -> list[GpsFix]:
         """End of the stream: close everything that is open."""
         last = self.interpreter.clock.last_byte_ns or 0
-        out = self._feed_flushed(last)
+        out = self._framed(self.framer.flush(), last)
         out += self._nmea(self.interpreter.flush(), last)
         out += self.ubx.flush()
-        return out
+        return self._unique(out)
 
     def take_problems(self) -> list[Problem]:
         """The bad-input reports since the last call (oldest first)."""

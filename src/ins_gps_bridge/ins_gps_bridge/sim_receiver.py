@@ -117,6 +117,7 @@ class SimReceiverConfig:
     nmea: bool = True
     ubx_nav: bool = False  # UBX-NAV-PVT (+ NAV-COV with ubx_cov) before the NMEA of each epoch
     ubx_cov: bool = True
+    ubx_first: bool = True  # UBX frames before the epoch's NMEA (False: after)
     stall_s: float = 0.0  # the writer stops this long inside every stall_every-th epoch …
     stall_every: int = 0  # … (0 = never) after its stall_after-th sentence (a USB stall)
     stall_after: int = 2
@@ -477,7 +478,8 @@ def _epoch_bytes(k: int, fn: TruthFn, cfg: SimReceiverConfig,
     if cfg.ubx_nav:
         twin = _State(np.random.default_rng(), last)
         twin.rng.bit_generator.state = rng_state  # the same measurement as the NMEA
-        pieces = ubx_nav_frames(k, fn, cfg, twin, origin) + pieces
+        frames = ubx_nav_frames(k, fn, cfg, twin, origin)
+        pieces = frames + pieces if cfg.ubx_first else pieces + frames
     if cfg.inject_ubx:
         pieces.append(_ubx_frame(k))
     return pieces
