@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from ins_calib.simbag import SimRecording
 from numpy.typing import NDArray
 
-from ins_calib.simbag import SimRecording
 from ins_daq_driver.board import Board, load_board
 
 REPO = Path(__file__).resolve().parents[2]

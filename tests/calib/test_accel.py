@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from calibdata import G, accel_truth, last_json, no_bias_wander, run_ins
-
-from ins_bag.qos import OfferedQos
-from ins_bag.writer import BagWriter
 from ins_calib.accel import fit_accel, lower_triangular_equivalent
 from ins_calib.errors import CalibError
 from ins_calib.rest import find_rest, group_orientations
 from ins_calib.simbag import SimRecording, encode_temperature, simulate, to_recording, write_bag
+
+from ins_bag.qos import OfferedQos
+from ins_bag.writer import BagWriter
 from ins_sim.trajectory import TUMBLE_POSES_DEG
 
 SEEDS = (1, 2)

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from calibdata import gyro_truth, last_json, lsb_imu, no_bias_wander, run_ins
-
 from ins_calib.gyro import fit_gyro
 from ins_calib.rest import find_rest
 from ins_calib.simbag import SimRecording, simulate, to_recording, write_bag
+
 from ins_sim.trajectory import RATE_TABLE_PLAN
 
 

@@ -8,12 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from calibdata import G, run_ins
-from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import Imu, Temperature
-from std_msgs.msg import String
-
-from ins_bag.qos import OfferedQos
-from ins_bag.writer import BagWriter
 from ins_calib.errors import CalibError
 from ins_calib.recording import load_recording
 from ins_calib.simbag import (
@@ -24,6 +18,12 @@ from ins_calib.simbag import (
     to_recording,
     write_bag,
 )
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import Imu, Temperature
+from std_msgs.msg import String
+
+from ins_bag.qos import OfferedQos
+from ins_bag.writer import BagWriter
 from ins_sim.trajectory import TUMBLE_POSES_DEG, make_trajectory
 
 

@@ -1,7 +1,7 @@
 """Allan deviation of a static recording and the noise terms read off it (pure; IEEE 952).
 
 The overlapping Allan deviation σ(τ) of every axis is computed by ``allantools.oadev`` (rate
-data, octave-spaced τ up to a tenth of the recording). On a log-log plot the noise terms are
+data, four τ per octave up to a fifth of the recording). On a log-log plot the noise terms are
 straight lines::
 
     white noise (ARW, VRW)      σ(τ) = N / √τ            N read on the −½ slope, at τ = 1 s
@@ -11,8 +11,10 @@ straight lines::
 Where the slope is 0: a flicker floor (a minimum) — or, for a correlated (first-order
 Gauss–Markov) bias of variance σ_b² and correlation time T_c, the peak of its bump, σ ≈ 0.62·σ_b
 at τ ≈ 1.9·T_c, which is higher than the floor between the white noise and the bump. When the
-curve has such a local maximum (≥ 1.2 × the preceding minimum, and falling after it), B is read
-there (B ≈ 0.93·σ_b), otherwise at the minimum; ``bias_tau_s`` says where. N, B and K are in SI
+curve has such a local maximum — the first one ≥ 1.2 × the floor (where the curve stops
+falling) that is followed by a fall to ≤ 0.95 × its value (a rate random walk keeps rising) —
+B is read there (B ≈ 0.93·σ_b), otherwise at the floor; ``bias_tau_s`` says where. N, B and K
+are in SI
 per axis (rad/s·√s, rad/s, rad/s/√s for the gyros; m/s²·√s = m/s/√s, m/s², m/s²/√s for the
 accelerometers); the ``*_deg_sqrt_h`` / ``*_deg_h`` / ``*_m_s_sqrt_h`` helpers convert.
 
@@ -32,6 +34,9 @@ __all__ = ["AllanAxis", "allan_axis", "deg_h", "deg_sqrt_h", "m_s_sqrt_h"]
 
 Array = NDArray[np.float64]
 FLICKER = 0.664  # σ_floor / B for flicker noise: sqrt(2 ln 2 / π)
+MAX_TAU_FRACTION = 5.0  # τ up to a fifth of the recording (≥ 5 non-overlapping clusters)
+BUMP_RISE = 1.2  # a bump rises at least this much above the floor before it …
+BUMP_FALL = 0.95  # … and falls at least to this fraction of its peak after it
 
 
 @dataclass(frozen=True)
@@ -57,9 +62,10 @@ def allan_axis(x: Array, rate_hz: float, min_tau_s: float | None = None) -> Alla
     n = len(x)
     t_total = n / rate_hz
     tau0 = 1.0 / rate_hz
-    octave = tau0 * 2.0 ** np.arange(0, int(math.log2(max(2.0, t_total / 10.0 / tau0))) + 1)
+    top = math.log2(max(2.0, t_total / MAX_TAU_FRACTION / tau0))
+    taus = np.unique(np.round(2.0 ** (np.arange(0, 4 * top + 1) / 4.0))) * tau0
     taus_out, adev, _err, _n = allantools.oadev(np.asarray(x, dtype=np.float64), rate=rate_hz,
-                                                 data_type="freq", taus=octave)
+                                                 data_type="freq", taus=taus)
     tau = np.asarray(taus_out, dtype=np.float64)
     ad = np.asarray(adev, dtype=np.float64)
     ok = np.isfinite(ad) & (ad > 0)
@@ -69,7 +75,10 @@ def allan_axis(x: Array, rate_hz: float, min_tau_s: float | None = None) -> Alla
         return AllanAxis(tau, ad, nan, nan, nan, False, nan)
     lo = min_tau_s if min_tau_s is not None else 8.0 * tau0  # above the analog filters
     sl = _slopes(tau, ad)
-    i_min = int(np.argmin(ad))
+    # the floor: where the curve stops falling above the filters (end of the white-noise slope)
+    start = int(np.searchsorted(tau, lo))
+    i_min = next((i for i in range(min(start, len(ad) - 2), len(ad) - 1) if ad[i + 1] >= ad[i]),
+                 int(np.argmin(ad)))
     # white noise: −½ slope before the minimum
     cand = [i for i in range(i_min + 1) if tau[i] >= lo and abs(sl[i] + 0.5) < 0.15]
     if not cand:
@@ -79,11 +88,10 @@ def allan_axis(x: Array, rate_hz: float, min_tau_s: float | None = None) -> Alla
     # bias instability: a bump after the minimum, else the minimum
     i_b, peak = i_min, False
     after = range(i_min + 1, len(ad) - 1)
-    maxima = [i for i in after if ad[i] >= ad[i - 1] and ad[i] >= ad[i + 1]]
+    maxima = [i for i in after if ad[i] >= ad[i - 1] and ad[i] >= ad[i + 1]
+              and ad[i] >= BUMP_RISE * ad[i_min] and ad[i + 1:].min() <= BUMP_FALL * ad[i]]
     if maxima:
-        i_p = max(maxima, key=lambda i: ad[i])
-        if ad[i_p] >= 1.2 * ad[i_min]:
-            i_b, peak = i_p, True
+        i_b, peak = maxima[0], True
     bias = float(ad[i_b] / FLICKER)
     # rate random walk: +½ slope after the minimum (and before a bump)
     stop = i_b if peak else len(ad)

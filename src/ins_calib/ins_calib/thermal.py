@@ -28,7 +28,6 @@ applied relative to the temperature at initialisation) and are written as 0.
 from __future__ import annotations
 
 import itertools
-import itertools
 import math
 from dataclasses import dataclass
 from pathlib import Path
