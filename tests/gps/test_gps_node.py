@@ -120,6 +120,8 @@ def test_node_publishes_fixes_matching_truth(ros: RosHarness,
     d = probe.last_diag()
     assert d["connected"] == "True" and int(d["fixes"]) >= 10
     assert int(d["checksum_errors"]) == 0
+    assert d["geoid_model"].startswith("EGM2008") and d["epoch_last_sentence"] == "GNZDA"
+    assert d["fix_source"] == "nmea" and int(d["late_sentences"]) == 0
 
 
 def test_node_survives_unplug_and_replug(ros: RosHarness,
@@ -191,6 +193,33 @@ def test_node_one_fix_per_epoch_with_150_ms_stalls_inside_epochs(ros: RosHarness
         assert int(probe.last_diag()["late_sentences"]) == 0
     finally:
         rx.close()
+
+
+def test_ubx_configure_sends_cfg_valset_at_connect(ros: RosHarness) -> None:
+    import os
+    import select
+    import tty
+
+    from pyubx2 import SET, UBXReader
+
+    master, slave = os.openpty()
+    try:
+        tty.setraw(slave)
+        make_node(ros, port=os.ttyname(slave), ubx_configure=True, ubx_rate_hz=5.0)
+        got = b""
+        deadline = time.monotonic() + 5.0
+        while len(got) < 8 and time.monotonic() < deadline:
+            ros.spin_for(0.05)
+            if select.select([master], [], [], 0.0)[0]:
+                got += os.read(master, 4096)
+        start = got.find(b"\xb5\x62")
+        assert start >= 0, got
+        n = got[start + 4] | (got[start + 5] << 8)
+        msg = UBXReader.parse(got[start:start + 8 + n], msgmode=SET)
+        assert msg.identity == "CFG-VALSET" and msg.CFG_RATE_MEAS == 200
+    finally:
+        os.close(master)
+        os.close(slave)
 
 
 @pytest.mark.parametrize(("params", "fragment"), [
