@@ -173,22 +173,28 @@ def test_node_counts_bad_input_and_keeps_good_sentences(
     assert ros.spin_until(lambda: len(probe.fix) >= n + 3, timeout_s=5.0)
 
 
-def test_node_one_fix_per_epoch_with_150_ms_stalls_inside_epochs(ros: RosHarness,
-                                                                   tmp_path: Path) -> None:
-    """The receiver stops for 150 ms inside every epoch (after GGA, before GSA/GSV/GST), in
-    real time over the pty: still one fix per epoch, with the sentences after the stall."""
-    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=2.0, style="ublox_m8", baud=115200,
+@pytest.mark.parametrize(("style", "baud", "rate_hz", "epochs"), [
+    ("ublox_m8", 115200, 2.0, 8), ("sirf", 4800, 1.0, 5)])
+def test_node_one_fix_per_epoch_with_150_ms_stalls_inside_epochs(
+        ros: RosHarness, tmp_path: Path, style: str, baud: int, rate_hz: float,
+        epochs: int) -> None:
+    """The receiver stops for 150 ms inside every epoch (after its third sentence), in real
+    time over the pty at 115200 and 4800 baud: still one fix per epoch, with the sentences
+    after the stall (GST; SiRF's RMC after GSV)."""
+    rx = SimReceiver(TRUTH, SimReceiverConfig(rate_hz=rate_hz, style=style, baud=baud,
                                               stall_s=0.15, stall_every=1, stall_after=2))
     try:
         port = rx.open_pty(tmp_path / "ttyGPS")
         rx.start()
         probe = Probe(ros)
-        make_node(ros, port=port, baud=115200, diagnostics_period_s=0.2)
-        assert ros.spin_until(lambda: len(probe.time) >= 8, timeout_s=15.0)
+        make_node(ros, port=port, baud=baud, diagnostics_period_s=0.2)
+        assert ros.spin_until(lambda: len(probe.time) >= epochs, timeout_s=15.0)
         utc = [(m.time_ref.sec, m.time_ref.nanosec) for m in probe.time]
         assert len(set(utc)) == len(utc)  # one fix per receiver epoch ...
         assert len(utc) <= len(probe.fix) <= len(utc) + 1  # (... the last may be in flight)
-        assert all(m.position_covariance_type == 2 for m in probe.fix)  # GST after the stall
+        cov_type = 1 if style == "sirf" else 2  # HDOP-based / GST after the stall
+        assert all(m.position_covariance_type == cov_type for m in probe.fix)
+        assert len(probe.vel) >= len(utc)  # the velocity (RMC) of every epoch
         assert all(m.status.status == 0 for m in probe.fix)
         assert int(probe.last_diag()["late_sentences"]) == 0
     finally:
