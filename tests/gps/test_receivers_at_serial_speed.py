@@ -33,7 +33,7 @@ def _fits(style: str, baud: int) -> bool:
     """Can this receiver send one epoch (and a 150 ms stall) within its 1 s period?"""
     cfg = SimReceiverConfig(style=style, baud=baud)
     n = len(nmea_stream(TRUTH, 1.0, cfg)[0][1])
-    return n * 10 / baud + cfg.output_delay_s + 0.15 < 0.95
+    return n * 10 / baud + 0.05 + 0.15 < 0.95  # with a 50 ms output delay
 
 
 CASES = [(s, b) for s in STYLES for b in BAUDS if _fits(s, b)]
@@ -63,7 +63,8 @@ def _decode(cfg: SimReceiverConfig, stalls: list[tuple[int, int, float]] | None 
 
 @pytest.mark.parametrize(("style", "baud"), CASES)
 def test_one_correct_fix_per_epoch_at_serial_speed_with_stalls(style: str, baud: int) -> None:
-    cfg = SimReceiverConfig(style=style, baud=baud, seed=5, no_fix_periods=((5.0, 7.0),))
+    cfg = SimReceiverConfig(style=style, baud=baud, seed=5, no_fix_periods=((5.0, 7.0),),
+                            output_delay_s=0.05)
     published, dec = _decode(cfg)
     fixes = [f for _, f in published]
     assert len(fixes) == int(DURATION_S), [f.utc_time_of_day_s for f in fixes]

@@ -52,7 +52,7 @@ class SimReceiverConfig:
     outages: tuple[tuple[float, float], ...] = ()
     inject_ubx: bool = False  # write a binary UBX frame between epochs (u-blox NMEA+UBX output)
     baud: int = 9600  # pace of the writer, 10 bits a byte; 0 = each epoch in one burst
-    output_delay_s: float = 0.05  # from the epoch's time to its first byte
+    output_delay_s: float = 0.0  # from the epoch's time to its first byte (real ones: 20-50 ms)
     geoid_separation_in_gga: bool = True
     cold_start_placeholder: bool = False  # no-fix GGA with the 8960.0000 placeholder latitude
     cold_start_date: datetime | None = None  # no-fix RMC (status V) date from a wrong clock

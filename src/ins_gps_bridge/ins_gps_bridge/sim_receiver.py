@@ -38,8 +38,8 @@ Time: epoch k is at simulated time t = k / rate_hz from ``start_utc``; the recei
 trajectories, whose ``origin_llh`` is then used).
 
 Pace: like a real receiver, the writer sends sentence by sentence at the serial speed ``baud``
-(10 bits a byte), starting ``output_delay_s`` after the epoch; ``baud=0`` writes each epoch in
-one burst (the old behaviour).
+(10 bits a byte), starting ``output_delay_s`` (default 0, so the first byte's receive stamp is
+the epoch's time) after the epoch; ``baud=0`` writes each epoch in one burst (the old way).
 
 Use: :func:`nmea_epoch` / :func:`nmea_stream` produce the bytes in-process, one burst per epoch;
 :func:`serial_stream` gives them timed as a serial reader receives them, with optional stalls
