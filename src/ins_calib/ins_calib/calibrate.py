@@ -141,7 +141,7 @@ def _run_accel(args: argparse.Namespace) -> int:
     ori = group_orientations(rests)
     g = _gravity(rec, args.gravity)
     cal = fit_accel(ori, g, args.model)
-    print(f"ins calibrate accel: {_header(rec)}")
+    print(f"ins calibrate: accel, {_header(rec)}")
     model = "full (bias, scale factor, cross-axis)" if cal.model == "full" else \
         "bias and scale factor"
     print(f"  {len(rests)} rest periods, {len(ori)} distinct orientations; model {model}, "
@@ -152,10 +152,11 @@ def _run_accel(args: argparse.Namespace) -> int:
         f = o.accel_mean
         print(f"  {i + 1:4d}  {ts:<18s}  {f[0]:+8.4f} {f[1]:+8.4f} {f[2]:+8.4f}   "
               f"{cal.raw_residuals_m_s2[i]:+9.4f}  {cal.residuals_m_s2[i]:+9.4f}")
-    print("  axis  bias m/s²   scale factor   cross-axis K[i][j] (j < i), 1 (≈ rad)")
+    print("  axis  bias m/s²   scale factor   cross-axis K[i][j], j < i (≈ rad)")
     for i, ax in enumerate("xyz"):
         cross = "  ".join(f"K[{ax}][{'xyz'[j]}] {cal.K[i, j]:+.5f}" for j in range(i))
-        print(f"  {ax}     {cal.bias_m_s2[i]:+.4f}     {cal.scale_factor[i]:.5f}        {cross}")
+        print(f"  {ax}     {cal.bias_m_s2[i]:+.4f}     {cal.scale_factor[i]:.5f}        {cross}"
+              .rstrip())
     raw_rms = float(np.sqrt(np.mean(cal.raw_residuals_m_s2**2)))
     print(f"  residual |f|−g: rms {cal.residual_rms_m_s2:.4f} m/s² (before: {raw_rms:.4f})")
     result = {
@@ -188,7 +189,7 @@ def _run_gyro(args: argparse.Namespace) -> int:
     rec = load_recording(args.bag, args.imu_topic)
     rests = find_rest(rec.t_s, rec.accel_b_m_s2, rec.rate_b_rad_s, _rest_opts(args))
     cal = fit_gyro(rec.t_s, rec.rate_b_rad_s, rests, rates)
-    print(f"ins calibrate gyro: {_header(rec)}")
+    print(f"ins calibrate: gyro, {_header(rec)}")
     if cal.method == "bias only":
         how = "no whole turns found: biases only (scale factors need turns or --rates)"
     else:
@@ -212,7 +213,7 @@ def _run_gyro(args: argparse.Namespace) -> int:
         cross = "  ".join(f"K[{ax}][{'xyz'[j]}] {cal.K[i, j]:+.5f}" for j in range(3)
                           if j != i and math.isfinite(cal.K[i, j]))
         print(f"  {ax}     {math.degrees(cal.bias_rad_s[i]):+.4f}   ({cal.bias_rad_s[i]:+.6f})  "
-              f"{math.degrees(cal.bias_spread_rad_s[i]):.4f}      {sf_s}       {cross}")
+              f"{math.degrees(cal.bias_spread_rad_s[i]):.4f}      {sf_s}       {cross}".rstrip())
     result = {
         "bias_rad_s": cal.bias_rad_s, "bias_deg_s": np.degrees(cal.bias_rad_s),
         "scale_factor": cal.scale_factor, "cross_axis": cal.cross_axis, "method": cal.method,
@@ -256,7 +257,7 @@ def _run_temperature(args: argparse.Namespace) -> int:
     out = write_compensation(args.output, fit, name, Path(args.bag).name)
     load_compensation(out)  # the node's loader must accept what was written
     t_mid = 0.5 * (fit.temp_range_c[0] + fit.temp_range_c[1])
-    print(f"ins calibrate temperature: {_header(rec)}")
+    print(f"ins calibrate: temperature, {_header(rec)}")
     print(f"  board temperature {fit.temp_range_c[0]:.1f} … {fit.temp_range_c[1]:.1f} °C; "
           f"dT/dt smoothing {fit.dtdt_smooth_s:g} s (by cross-validation)")
     print(f"  channel  order  slope at {t_mid:.0f} °C     dT/dt term          raw span   "
