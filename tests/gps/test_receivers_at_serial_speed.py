@@ -42,9 +42,9 @@ CASES = [(s, b) for s in STYLES for b in BAUDS if _fits(s, b)]
 def _reference(data: bytes) -> dict[str, object]:
     """What one epoch says, read with pynmea2's own converters (independent of the bridge)."""
     msgs = [pynmea2.parse(ln, check=True) for ln in data.decode().split("\r\n") if ln]
-    ggas = [m for m in msgs if m.sentence_type == "GGA"]
+    ggas = [m for m in msgs if getattr(m, "sentence_type", "") == "GGA"]
     gga = next((m for m in ggas if m.talker == "GN"), ggas[0])
-    gst = next((m for m in msgs if m.sentence_type == "GST"), None)
+    gst = next((m for m in msgs if getattr(m, "sentence_type", "") == "GST"), None)
     fix = int(gga.gps_qual) > 0
     return {"fix": fix, "lat": gga.latitude, "lon": gga.longitude,
             "alt": float(gga.altitude) + float(gga.geo_sep) if fix else math.nan,
@@ -90,7 +90,7 @@ def test_one_correct_fix_per_epoch_at_serial_speed_with_stalls(style: str, baud:
         assert "RMC" in f.sentence_types and "GGA" in f.sentence_types
 
 
-@pytest.mark.parametrize("style", ["ublox6", "sirf", "mtk", "gpgl"])
+@pytest.mark.parametrize("style", ["ublox6", "sirf", "mtk", "gpgl", "quectel"])
 def test_after_two_epochs_the_fix_is_published_at_the_last_byte(style: str) -> None:
     """The learned last sentence ends the epoch: no waiting for quiet or the next epoch."""
     cfg = SimReceiverConfig(style=style, baud=9600)

@@ -56,12 +56,14 @@ def test_every_sentence_has_a_valid_checksum_and_parses(style: str) -> None:
             if line:
                 assert len(line) + 2 <= 82, line  # NMEA 0183 line length
                 msg = pynmea2.parse(line, check=True)
-                types.add(msg.sentence_type)
+                types.add(getattr(msg, "sentence_type", "proprietary"))
     expected = {"GGA", "RMC", "VTG", "GSA", "GSV"}
     if style.startswith("ublox"):
         expected |= {"GST", "ZDA", "GLL"}
     if style == "gpgl":
         expected |= {"GST"}
+    if style == "quectel":
+        expected |= {"GLL", "TXT", "proprietary"}
     assert types == expected
 
 
@@ -87,7 +89,7 @@ def test_styles_decode_to_truth_within_noise(style: str) -> None:
         errs_v.append(enu[2] - pos[2])
         assert f.vel_enu_m_s is not None
         errs_vel.append(np.hypot(f.vel_enu_m_s[0] - vel[0], f.vel_enu_m_s[1] - vel[1]))
-        if style in ("sirf", "mtk"):
+        if style in ("sirf", "mtk", "quectel"):
             assert f.cov_type == CovarianceType.APPROXIMATED
         else:
             assert f.cov_type == CovarianceType.DIAGONAL_KNOWN

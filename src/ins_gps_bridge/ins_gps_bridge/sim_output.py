@@ -25,7 +25,7 @@ __all__ = [
     "ubx_nav_frames",
 ]
 
-STYLES = ("ublox6", "ublox_m8", "ublox_f9", "sirf", "mtk", "gpgl")
+STYLES = ("ublox6", "ublox_m8", "ublox_f9", "sirf", "mtk", "gpgl", "quectel")
 
 TruthFn = Callable[[float], tuple[Sequence[float], Sequence[float]]]
 """``t_s -> (pos_enu_m, vel_enu_m_s)``: truth relative to the origin, ENU."""
@@ -222,6 +222,8 @@ _STYLE_TABLE = {
                   ("RMC", "VTG", "GGA", "GSA", "GSV")),
     "gpgl": _Style("GP", "4.0", 2, 5, ("GP", "GL"), None, False, ("GP", "GL"),
                    ("GGA", "RMC", "VTG", "GSA", "GSV", "GST")),
+    "quectel": _Style("GN", "4.0", 3, 4, ("GP", "GL"), None, False, ("GN",),
+                      ("RMC", "VTG", "GGA", "GSA", "GSV", "GLL", "TXT", "PQTM")),
 }
 
 
@@ -351,6 +353,11 @@ def _epoch_sentences(k: int, truth: TruthFn, cfg: SimReceiverConfig, origin: tup
         "GST": [_gst_body(m, sty, sty.talker, cfg)],
         "ZDA": [f"{sty.talker}ZDA,{tm},{m.utc.day:02d},{m.utc.month:02d},{m.utc.year:04d},"
                 "00,00"],
+        "TXT": ["GPTXT,01,01,02,ANTSTATUS=OK"],
+        # Quectel's proprietary estimated position error (after everything else)
+        "PQTM": [f"PQTMEPE,2,{cfg.horizontal_sigma_m:.3f},{cfg.horizontal_sigma_m:.3f},"
+                 f"{cfg.vertical_sigma_m:.3f},{cfg.horizontal_sigma_m * 1.414:.3f},"
+                 f"{math.hypot(cfg.horizontal_sigma_m * 1.414, cfg.vertical_sigma_m):.3f}"],
     }
     return [with_checksum(b) for kind in sty.order for b in parts[kind]]
 

@@ -26,6 +26,8 @@ relative to an origin, the same trajectory the simulated sensor board uses), add
   mtk        GP      3.01     RMC VTG GGA GSA GSV
   gpgl       GP+GL   4.0      GPGGA GLGGA GPRMC GLRMC VTG GPGSA GLGSA GSV GST: one position
                               sentence per talker, no GN (multi-talker receivers)
+  quectel    GN      4.0      RMC VTG GGA GPGSA GLGSA GSV GLL TXT $PQTMEPE: text and a
+                              proprietary sentence end the epoch; 4-decimal minutes
   ========== ======= ======== ==================================================================
 
 - ``no_fix_periods`` ((t0, t1) pairs, s): the receiver talks but has no fix (with
