@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from calibdata import G, accel_truth, last_json, no_bias_wander, run_ins
+from calibdata import BOARD_YAML, G, accel_truth, last_json, no_bias_wander, run_ins
 from ins_calib.accel import fit_accel, lower_triangular_equivalent
 from ins_calib.errors import CalibError
 from ins_calib.rest import find_rest, group_orientations
@@ -128,3 +128,31 @@ def test_too_few_orientations_is_a_calib_error() -> None:
     assert 2 <= len(ori) < 6
     with pytest.raises(CalibError, match=f"only {len(ori)} distinct"):
         fit_accel(ori, G)
+
+
+def test_write_board_absorbs_bias_and_scale(tmp_path: Path, tumble: SimRecording) -> None:
+    from ins_daq_driver.board import load_board, si_to_ticks, ticks_to_si
+
+    bag = write_bag(tmp_path / "t.mcap", tumble)
+    new_board = tmp_path / "board_new.yaml"
+    code, out, err = run_ins(["calibrate", "accel", str(bag), "--write-board", str(new_board),
+                              "--json"])
+    assert code == 0, err
+    assert "cross-axis terms have no place" in out
+    old, new = tumble.sim.board, load_board(new_board)
+    text = new_board.read_text()
+    assert text.count("\n") == tumble.board_text.count("\n")  # comments and truth kept
+    recorded = load_board(BOARD_YAML)  # the text the bag carries
+    assert new.sensors == recorded.sensors and new.channels[3:] == old.channels[3:]
+    # the recording's raw codes, converted with the new file: biases gone, |f| = g at rest
+    ticks = si_to_ticks(old, tumble.accel_b_m_s2, tumble.rate_b_rad_s, tumble.temp_c)
+    acc, _rate, _temp = ticks_to_si(new, ticks)
+    r = to_recording(tumble)
+    rests = find_rest(r.t_s, acc, r.rate_b_rad_s)
+    cal = fit_accel(group_orientations(rests), G, "full")  # the cross-axis terms stay
+    np.testing.assert_allclose(cal.bias_m_s2, 0.0, atol=0.002)
+    np.testing.assert_allclose(cal.scale_factor, 1.0, atol=2e-4)
+    # without a board file to start from, the command says what to give
+    code, _, err = run_ins(["calibrate", "accel", str(bag), "--write-board", str(new_board),
+                            "--board", str(tmp_path / "nope.yaml")])
+    assert code != 0 and err.count("\n") == 1 and "cannot read" in err

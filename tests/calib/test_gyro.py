@@ -69,3 +69,21 @@ def test_command_json_and_bad_rates(tmp_path: Path, table: SimRecording) -> None
                                                         traj_opts={"rest_s": 1.0}))
     code, _, err = run_ins(["calibrate", "gyro", str(moving)])
     assert code != 0 and err.count("\n") == 1 and "never stayed still" in err
+
+
+def test_write_board_gyro(tmp_path: Path, table: SimRecording) -> None:
+    from ins_daq_driver.board import load_board, si_to_ticks, ticks_to_si
+
+    bag = write_bag(tmp_path / "table.mcap", table)
+    out_board = tmp_path / "b.yaml"
+    code, _out, err = run_ins(["calibrate", "gyro", str(bag), "--write-board", str(out_board)])
+    assert code == 0, err
+    old, new = table.sim.board, load_board(out_board)
+    assert new.channels[:3] == old.channels[:3]
+    ticks = si_to_ticks(old, table.accel_b_m_s2, table.rate_b_rad_s, table.temp_c)
+    _acc, rate, _temp = ticks_to_si(new, ticks)
+    r = to_recording(table)
+    rests = find_rest(r.t_s, r.accel_b_m_s2, rate)
+    cal = fit_gyro(r.t_s, rate, rests)
+    assert np.all(np.abs(cal.bias_rad_s) < 0.5 * lsb_imu(old)[3:6] + 1e-6)
+    np.testing.assert_allclose(np.diag(cal.K), 1.0, atol=2e-3)

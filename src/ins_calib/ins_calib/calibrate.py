@@ -69,6 +69,39 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="print the result as one JSON object on the last line")
 
 
+def _board_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--write-board", default=None, metavar="BOARD.yaml",
+                   help="write a board file with the fitted scale factors and biases in its "
+                        "channels (sensitivity, zero_v) for daq_node")
+    p.add_argument("--board", default=None, metavar="BOARD.yaml",
+                   help="board file the bag was converted with (default: the bag's "
+                        "imu/board_calibration)")
+
+
+def _write_board(args: argparse.Namespace, rec: Recording, quantity: str, scale: np.ndarray,
+                 bias: np.ndarray, cross: bool) -> None:
+    from ins_calib.boardfile import updated_board_text
+
+    if args.board:
+        try:
+            text = Path(args.board).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise CalibError(f"cannot read {args.board}: {exc.strerror or exc}") from None
+    elif rec.board_text:
+        text = rec.board_text
+    else:
+        raise CalibError(f"{args.bag}: no imu/board_calibration in the bag: give the board file "
+                         "it was converted with (--board)")
+    new = updated_board_text(text, quantity, scale, bias)
+    try:
+        Path(args.write_board).write_text(new, encoding="utf-8")
+    except OSError as exc:
+        raise CalibError(f"cannot write {args.write_board}: {exc.strerror or exc}") from None
+    left = "; the cross-axis terms have no place in a board file" if cross else ""
+    print(f"  wrote {args.write_board} (scale factors and biases in the channels' sensitivity "
+          f"and zero_v{left})")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="what", required=True, metavar="accel|gyro|temperature")
     a = sub.add_parser("accel", help="bias, scale factor, cross-axis from a tumble")
@@ -80,6 +113,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="local gravity, m/s² (default: the recorded board file's, or 9.80665)")
     a.add_argument("--min-rest", type=float, default=3.0, metavar="S",
                    help="shortest rest period, s (default 3)")
+    _board_args(a)
     g = sub.add_parser("gyro", help="biases; scale factor, cross-axis from turns or a rate table")
     _common(g)
     g.add_argument("-o", "--output", default=None, metavar="FILE.yaml", help="write the result")
@@ -87,6 +121,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="nominal rate-table rates, °/s (default: use whole turns)")
     g.add_argument("--min-rest", type=float, default=3.0, metavar="S",
                    help="shortest rest period, s (default 3)")
+    _board_args(g)
     t = sub.add_parser("temperature", help="temperature compensation file from a chamber run")
     _common(t)
     t.add_argument("-o", "--output", required=True, metavar="COMPENSATION.yaml",
@@ -170,6 +205,8 @@ def _run_accel(args: argparse.Namespace) -> int:
                    f"{args.bag}.\nModel f_meas = K·f + b in imu_link axes, K lower triangular "
                    "(scale factors on the diagonal, cross-axis below it).")
         print(f"  wrote {args.output}")
+    if args.write_board:
+        _write_board(args, rec, "accel", cal.scale_factor, cal.bias_m_s2, cal.model == "full")
     if args.json:
         print(dump_json(result))
     return 0
@@ -223,6 +260,10 @@ def _run_gyro(args: argparse.Namespace) -> int:
         write_yaml(args.output, result, f"Gyro calibration (ins calibrate gyro) of {args.bag}."
                    "\nModel w_meas = K·w + b in imu_link axes; null where not determined.")
         print(f"  wrote {args.output}")
+    if args.write_board:
+        scale = np.where(np.isfinite(cal.scale_factor), cal.scale_factor, 1.0)
+        _write_board(args, rec, "rate", scale, cal.bias_rad_s,
+                     bool(np.isfinite(cal.cross_axis).any() and cal.method != "bias only"))
     if args.json:
         print(dump_json(result))
     return 0
