@@ -124,5 +124,8 @@ class EpochClock:
 
 def _key_name(key: Hashable) -> str:
     if isinstance(key, tuple):
-        return "".join(str(k) for k in key if isinstance(k, str))
+        parts = [k for k in key if isinstance(k, str)]
+        if parts[:1] == ["P"]:  # proprietary: its address alone
+            parts = parts[1:]
+        return "".join(parts)
     return str(key)

@@ -220,8 +220,11 @@ class NmeaInterpreter:
         talker = getattr(msg, "talker", None)
         data = list(msg.data)
         if not isinstance(kind, str) or not isinstance(talker, str):
-            # Proprietary ($PUBX, $PSRF...) or query sentences: valid, part of the epoch.
-            return _Sentence("P", type(msg).__name__, data)
+            # Proprietary ($PUBX, $PSRF...) or query sentences: valid, part of the epoch,
+            # told apart by their address (and u-blox's message ID).
+            fields = line[1:].split("*", 1)[0].split(",", 2)
+            addr = ",".join(fields[:2]) if fields[0] == "PUBX" else fields[0]
+            return _Sentence("P", addr, data)
         last_page = kind != "GSV" or (len(data) > 1 and data[0].strip() == data[1].strip())
         return _Sentence(talker, kind, data, last_page)
 
