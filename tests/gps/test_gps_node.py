@@ -73,14 +73,27 @@ def make_node(ros: RosHarness, **params: Any) -> Any:
     return ros.add(GpsNode(context=ros.context, parameter_overrides=overrides))
 
 
+def _check_fix_against_truth(fix: Any, tr: Any, vel_msg: Any, cfg: SimReceiverConfig) -> None:
+    t_utc_ns = tr.time_ref.sec * S + tr.time_ref.nanosec
+    t = (t_utc_ns - int(cfg.start_utc.timestamp() * S)) / S  # simulated time, from the receiver
+    assert abs(t * cfg.rate_hz - round(t * cfg.rate_hz)) < 1e-6
+    assert not 2.0 <= t < 3.0
+    assert fix.status.status == 0 and fix.status.service == 3  # GPS + GLONASS
+    assert fix.position_covariance_type == 2  # GST: DIAGONAL_KNOWN
+    enu = geodetic_to_enu(fix.latitude, fix.longitude, fix.altitude, cfg.origin_llh)
+    pos, vel = TRUTH(t)
+    assert np.hypot(enu[0] - pos[0], enu[1] - pos[1]) < 5 * cfg.horizontal_sigma_m
+    assert abs(enu[2] - pos[2]) < 5 * cfg.vertical_sigma_m
+    v = vel_msg.twist.twist.linear
+    assert np.hypot(v.x - vel[0], v.y - vel[1]) < 0.4
+
+
 def test_node_publishes_fixes_matching_truth(ros: RosHarness,
                                              receiver: tuple[SimReceiver, str]) -> None:
     rx, port = receiver
     probe = Probe(ros)
     make_node(ros, port=port, diagnostics_period_s=0.2, frame_id="gps_antenna")
     assert ros.spin_until(lambda: len(probe.time) >= 20, timeout_s=15.0)
-    cfg = rx.config
-    start_ns = int(cfg.start_utc.timestamp() * S)
     times = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in probe.time}
     vels = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in probe.vel}
     assert len({(m.header.stamp.sec, m.header.stamp.nanosec) for m in probe.fix}) == len(
@@ -99,19 +112,8 @@ def test_node_publishes_fixes_matching_truth(ros: RosHarness,
             no_fix += 1
             continue
         tr = times[key]  # one fix and one time reference per epoch, same stamp
-        t_utc_ns = tr.time_ref.sec * S + tr.time_ref.nanosec
         fractions.add(tr.time_ref.nanosec)
-        t = (t_utc_ns - start_ns) / S  # simulated time of this epoch, from the receiver
-        assert abs(t * cfg.rate_hz - round(t * cfg.rate_hz)) < 1e-6
-        assert not 2.0 <= t < 3.0
-        assert fix.status.status == 0 and fix.status.service == 3  # GPS + GLONASS
-        assert fix.position_covariance_type == 2  # GST: DIAGONAL_KNOWN
-        enu = geodetic_to_enu(fix.latitude, fix.longitude, fix.altitude, cfg.origin_llh)
-        pos, vel = TRUTH(t)
-        assert np.hypot(enu[0] - pos[0], enu[1] - pos[1]) < 5 * cfg.horizontal_sigma_m
-        assert abs(enu[2] - pos[2]) < 5 * cfg.vertical_sigma_m
-        v = vels[key].twist.twist.linear
-        assert np.hypot(v.x - vel[0], v.y - vel[1]) < 0.4
+        _check_fix_against_truth(fix, tr, vels[key], rx.config)
         checked += 1
     assert checked >= 10 and no_fix >= 3
     assert fractions == {0, 200_000_000, 400_000_000, 600_000_000, 800_000_000}
