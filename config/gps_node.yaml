@@ -1,6 +1,6 @@
 # gps_node (package ins_gps_bridge): NMEA 0183 and u-blox UBX (NAV-PVT, NAV-COV) from a
-# serial port to gps/fix (NavSatFix),
-# gps/vel (TwistWithCovarianceStamped, ENU) and gps/time_reference (TimeReference).
+# serial port to gps/fix (NavSatFix), gps/vel (TwistWithCovarianceStamped, ENU) and
+# gps/time_reference (TimeReference).
 # ROS 2 parameter-file layout; the wildcard key applies to the node under any name/namespace.
 # Every value here is the single copy of the default; override with
 #   gps_node --ros-args -p port:=/dev/ttyACM0 -p baud:=38400
