@@ -60,9 +60,10 @@
     # (N = 0: the altitude is then above mean sea level, not the ellipsoid). The model in
     # use is shown on /diagnostics (geoid_model).
     geoid_model: "egm2008"
-    # u-blox generation 9+: send UBX-CFG-VALSET at every connect (RAM layer: measurement
-    # rate ubx_rate_hz, NAV-PVT and NAV-COV on UART1 and USB). Off by default: the receiver's
-    # own configuration is used (bool).
+    # u-blox: configure the receiver at every connect (measurement rate ubx_rate_hz, NAV-PVT
+    # and NAV-COV on UART1 and USB) with UBX-CFG-VALSET (RAM layer, generation 9+) and the
+    # legacy CFG-RATE + CFG-MSG (u-blox 6 to 8). Off by default: the receiver's own
+    # configuration is used (bool).
     ubx_configure: false
     # Navigation rate set by ubx_configure, Hz, [0.1, 25].
     ubx_rate_hz: 1.0

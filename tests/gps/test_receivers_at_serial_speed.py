@@ -269,9 +269,18 @@ def test_ubx_config_frames_are_valid_cfg_valset() -> None:
 
     from ins_gps_bridge.ubx import ubx_config_frames
 
-    msg = UBXReader.parse(ubx_config_frames(5.0), msgmode=SET)
-    assert msg.identity == "CFG-VALSET" and msg.CFG_RATE_MEAS == 200
-    assert msg.CFG_MSGOUT_UBX_NAV_PVT_UART1 == 1 and msg.CFG_MSGOUT_UBX_NAV_COV_USB == 1
+    data = ubx_config_frames(5.0)
+    msgs = []
+    i = 0
+    while i < len(data):
+        n = data[i + 4] | (data[i + 5] << 8)
+        msgs.append(UBXReader.parse(data[i:i + 8 + n], msgmode=SET))
+        i += 8 + n
+    valset, rate, pvt, cov = msgs
+    assert valset.identity == "CFG-VALSET" and valset.CFG_RATE_MEAS == 200
+    assert valset.CFG_MSGOUT_UBX_NAV_PVT_UART1 == 1 and valset.CFG_MSGOUT_UBX_NAV_COV_USB == 1
+    assert rate.identity == "CFG-RATE" and rate.measRate == 200 and rate.navRate == 1
+    assert (pvt.msgID, cov.msgID) == (0x07, 0x36) and pvt.rateUART1 == cov.rateUSB == 1
 
 
 def test_nmea_before_ubx_in_the_same_epoch_still_gives_one_fix() -> None:

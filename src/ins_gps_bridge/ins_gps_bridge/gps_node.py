@@ -9,8 +9,8 @@ stamps are the receive time of the epoch's first byte; ``gps/time_reference.time
 receiver's UTC, published only when the receiver vouches for it (``time_ref_allow_invalid``
 publishes it anyway). Bad input is counted on ``/diagnostics`` with throttled log warnings; the
 geoid model used for receivers without a geoid separation and the learned epoch structure are
-shown there too. With ``ubx_configure`` the node sends UBX-CFG-VALSET at each connect (u-blox
-generation 9+: measurement rate, NAV-PVT and NAV-COV on UART1 and USB).
+shown there too. With ``ubx_configure`` the node configures a u-blox receiver at each connect
+(measurement rate, NAV-PVT and NAV-COV on UART1 and USB: CFG-VALSET and CFG-RATE/CFG-MSG).
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ PARAMS: list[Param] = [
     Param("time_ref_allow_invalid", bool,
           "publish gps/time_reference also when the receiver's time is not valid"),
     Param("geoid_model", str, "geoid separation for receivers that omit it: egm2008 or none"),
-    Param("ubx_configure", bool, "send UBX-CFG-VALSET (rate, NAV-PVT, NAV-COV) at connect"),
+    Param("ubx_configure", bool, "send UBX-CFG (rate, NAV-PVT, NAV-COV) at every connect"),
     Param("ubx_rate_hz", float, "navigation rate set by ubx_configure, Hz", min=0.1, max=25.0),
 ]
 

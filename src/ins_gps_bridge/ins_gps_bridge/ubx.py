@@ -181,11 +181,19 @@ class UbxInterpreter:
 
 
 def ubx_config_frames(rate_hz: float) -> bytes:
-    """UBX-CFG-VALSET (RAM layer; u-blox generation 9 and later): measurement period
-    1 / ``rate_hz``, NAV-PVT and NAV-COV once per epoch on UART1 and USB."""
-    from pyubx2 import SET_LAYER_RAM, TXN_NONE, UBXMessage
+    """The receiver configuration ``ubx_configure`` sends: measurement period 1 / ``rate_hz``,
+    NAV-PVT and NAV-COV once per epoch on UART1 and USB — as UBX-CFG-VALSET (RAM layer, u-blox
+    generation 9 and later) and as the legacy CFG-RATE + CFG-MSG (u-blox 6 to 8); a receiver
+    NAKs the kind it does not know."""
+    from pyubx2 import SET, SET_LAYER_RAM, TXN_NONE, UBXMessage
 
-    items = [("CFG_RATE_MEAS", round(1000.0 / rate_hz))]
+    period_ms = round(1000.0 / rate_hz)
+    items: list[tuple[str, int]] = [("CFG_RATE_MEAS", period_ms)]
     for port in ("UART1", "USB"):
         items += [(f"CFG_MSGOUT_UBX_NAV_PVT_{port}", 1), (f"CFG_MSGOUT_UBX_NAV_COV_{port}", 1)]
-    return bytes(UBXMessage.config_set(SET_LAYER_RAM, TXN_NONE, items).serialize())
+    frames = [UBXMessage.config_set(SET_LAYER_RAM, TXN_NONE, items),
+              UBXMessage("CFG", "CFG-RATE", SET, measRate=period_ms, navRate=1, timeRef=0)]
+    for msg_id in (0x07, 0x36):  # NAV-PVT, NAV-COV
+        frames.append(UBXMessage("CFG", "CFG-MSG", SET, msgClass=0x01, msgID=msg_id, rateDDC=0,
+                                 rateUART1=1, rateUART2=0, rateUSB=1, rateSPI=0, reserved=0))
+    return b"".join(bytes(f.serialize()) for f in frames)
