@@ -420,3 +420,19 @@ def test_sentences_of_a_published_epoch_are_counted_not_published_again() -> Non
     assert len(it.poll(T0 + 200_000_000)) == 1  # closed by quiet
     assert it.feed_line(with_checksum(RMC_23), T0 + 300_000_000) == []  # same time: late
     assert it.flush() == [] and it.counters.late_sentences == 1
+
+
+def test_a_clock_standing_still_without_fix_still_gives_a_message_per_epoch() -> None:
+    """Same time in every epoch (a receiver whose clock stands still), 1 s apart: each epoch
+    repeats the sentences of the last, so each is a new epoch with its NO_FIX message."""
+    dec = GpsStreamDecoder()
+    out: list[GpsFix] = []
+    for k in range(4):
+        for i, b in enumerate(["GPRMC,000000.00,V,,,,,,,,,,N", "GPGGA,000000.00,,,,,0,00,,,,,,,",
+                               "GPGSV,1,1,00"]):
+            t = T0 + k * S + i * 10_000_000
+            out += dec.poll(t)
+            out += dec.feed((with_checksum(b) + "\r\n").encode(), t)
+    out += dec.poll(T0 + 5 * S)
+    assert len(out) == 4 and all(f.status == FixStatus.NO_FIX for f in out)
+    assert dec.counters.late_sentences == 0

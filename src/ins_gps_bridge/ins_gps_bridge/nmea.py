@@ -196,6 +196,7 @@ class NmeaInterpreter:
         self._last_tod: float | None = None
         self._published_tod: float | None = None
         self._published_end_ns = 0
+        self._published_keys: set[tuple[str, str]] = set()
 
     # -- input -----------------------------------------------------------------------------
 
@@ -283,8 +284,14 @@ class NmeaInterpreter:
         tod = getattr(parsed, "tod_s", None)
         if tod is not None and ep.tod_s is None:
             ep.tod_s = tod
-            if self._published_tod is not None and abs(tod - self._published_tod) <= 5e-4:
-                ep.late = True
+            # The rest of an epoch already published (it was closed too early), unless it
+            # repeats one of that epoch's sentences: then it is a new epoch with the same time
+            # (a receiver whose clock stands still without a fix).
+            ep.late = (self._published_tod is not None
+                       and abs(tod - self._published_tod) <= 5e-4
+                       and not (_single(ep.keys) & self._published_keys))
+        elif ep.late and key in self._published_keys:
+            ep.late = False
         if isinstance(parsed, Gsa):
             ep.gsa.append(parsed)
             self.counters.gsa_variants += int(parsed.variant)
@@ -326,6 +333,7 @@ class NmeaInterpreter:
         fix = self._interpret(ep)
         self._published_tod = ep.tod_s
         self._published_end_ns = ep.last_ns
+        self._published_keys = _single(ep.keys)
         c = self.counters
         c.epochs += 1
         if fix.has_fix:
@@ -470,6 +478,11 @@ def _as(picked: tuple[str, Parsed] | None, cls: type[_T]) -> _T | None:
     if picked is None or not isinstance(picked[1], cls):
         return None
     return picked[1]
+
+
+def _single(keys: set[tuple[str, str]]) -> set[tuple[str, str]]:
+    """The keys of sentences that come once per epoch."""
+    return {k for k in keys if k[1] not in _REPEATABLE and k[0] != "P"}
 
 
 def _satellites(ep: _Epoch, kind: str, talker: str) -> int | None:
