@@ -336,19 +336,34 @@ def _soak() -> Iterator[object]:
             rc = _stop(procs["recorder"])
         rec_text = (tmp / "recorder.log").read_text(errors="replace")
         print("[bench]   " + rec_text.strip().splitlines()[-1], file=sys.stderr)
+        gaps: dict[str, int] = {}
+        stamps = np.zeros(0, dtype=np.int64)
         with BagReader(bag) as r:
-            stamps = np.array([header_stamp_ns(m.data) for m in r.messages(["/imu/data_raw"])],
+            meta = r.metadata.get("ins_recorder", [{}])[0]
+            for topic, period_ns in (("/imu/data_raw", 500_000), ("/imu/temperature", 500_000),
+                                     ("/ins/odom", 500_000), ("/imu/data", 500_000),
+                                     ("/ins/attitude", 500_000), ("/sim/truth", 10_000_000)):
+                st = np.array([header_stamp_ns(m.data) for m in r.messages([topic])],
                               dtype=np.int64)
-            lost_meta = int(r.metadata.get("ins_recorder", [{}])[0].get("messages_lost", -1))
-        steps = np.diff(stamps)
-        missing = int(np.sum(np.rint(steps / 500_000).astype(np.int64) - 1)) if len(steps) else 0
+                steps = np.rint(np.diff(st) / period_ns).astype(np.int64)
+                gaps[topic] = int(np.sum(steps[steps > 0] - 1)) if len(st) > 1 else 0
+                if topic == "/imu/data_raw":
+                    stamps = st
+        lost_meta = int(meta.get("messages_lost", -1))
+        missing = gaps["/imu/data_raw"]
         span_s = (stamps[-1] - stamps[0]) / 1e9 if len(stamps) else 0.0
         print(f"[bench]   soak {seconds:.0f} s: {len(stamps)} imu/data_raw samples over "
               f"{span_s:.1f} s, {missing} missing; recorder rc {rc}", file=sys.stderr)
+        for topic, n in gaps.items():
+            rep = int(meta.get(f"sequence_gaps:{topic}", 0)) + int(meta.get(f"lost_dds:{topic}",
+                                                                            0))
+            print(f"[bench]   {topic}: {n} missing by stamps, {rep} reported lost",
+                  file=sys.stderr)
         yield Figure(f"imu/data_raw samples missing in the bag ({seconds:.0f} s, 2 kHz, busy)",
                      missing, "samples", None, "", "0")
-        yield Figure("messages lost (recorder's own count)", lost_meta, "messages", None, "",
-                     "0")
+        yield Figure("messages missing by stamps, all periodic topics", sum(gaps.values()),
+                     "messages", lost_meta, "lost reported by the recorder",
+                     "0; reported = missing")
         for name, rows in samples.items():
             if name == "busy" or len(rows) < 2:
                 continue
@@ -388,10 +403,29 @@ def _stop_time() -> Iterator[object]:
                 _stop(rec)
         finally:
             _stop(daq)
+        graph: list[float] = []
+        codes: list[int] = []
+        for k, sig in enumerate((signal.SIGINT, signal.SIGTERM, signal.SIGHUP)):
+            bag = tmp / f"graph{k}.mcap"
+            p = _popen([_ins(), "bringup", "--record", str(bag), "--work-dir",
+                        str(tmp / f"work{k}")], tmp / f"bringup{k}.log")
+            end = time.monotonic() + 60
+            while time.monotonic() < end and not (bag.is_file() and bag.stat().st_size > 50_000):
+                time.sleep(0.05)
+            t = time.monotonic()
+            os.kill(p.pid, sig)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=30)
+            graph.append(time.monotonic() - t)
+            codes.append(_stop(p))
     yield Figure("ins record stop time, max of 9 (INT/TERM/HUP)", round(max(times), 3), "s",
                  None, "", "< 2")
     yield Figure("ins record stop time, median", round(sorted(times)[len(times) // 2], 3), "s",
                  None, "", "< 2")
+    yield Figure("ins bringup --record stop time (whole graph), max of 3", round(max(graph), 3),
+                 "s", None, "", "< 2")
+    yield Figure("ins bringup --record exit codes not 0", sum(c != 0 for c in codes), "runs",
+                 None, "", "0")
 
 
 def _bringup_loaded() -> Iterator[object]:

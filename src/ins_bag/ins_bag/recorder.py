@@ -576,8 +576,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also record hidden topics, /rosout and /parameter_events")
     parser.add_argument("--compression", choices=sorted(COMPRESSIONS), default="zstd",
                         help="chunk compression (default: zstd)")
-    parser.add_argument("--chunk-size", type=int, default=256 * 1024, metavar="BYTES",
-                        help="chunk size before compression (default: 262144)")
+    parser.add_argument("--chunk-size", type=int, default=1024 * 1024, metavar="BYTES",
+                        help="chunk size before compression (default: 1048576; every flush "
+                             "closes the chunk too; each chunk costs about 1 kB of memory "
+                             "until the file is closed)")
     parser.add_argument("--flush-period", type=float, default=0.5, metavar="S",
                         help="flush at least this often; bounds the loss on a crash (default 0.5)")
     parser.add_argument("--no-fsync", action="store_true",
