@@ -170,6 +170,11 @@ def serial_stream(truth: Any, duration_s: float, config: SimReceiverConfig | Non
 # The receiver on a pty
 
 
+PACE_BYTES = 8
+"""The pty writer hands on this many bytes at a time (the first byte's receive time is then
+within 8 byte times of the epoch's: 8 ms at 9600 baud)."""
+
+
 class SimReceiver:
     """Simulated receiver writing NMEA to a pseudo-terminal in real time (a writer thread).
 
@@ -337,16 +342,18 @@ class SimReceiver:
 
     def _write_paced(self, pieces: list[bytes], start: float,
                      stall: tuple[int, float] | None = None) -> float:
-        """Write piece by piece, each when its last byte would have left the wire at the baud
-        rate (and ``stall`` = (after piece i, seconds)); returns when the line is free (−1 when
-        stopped)."""
+        """Write sentence by sentence, each in parts of :data:`PACE_BYTES` written when their
+        last byte would have left the wire at the baud rate (as a UART FIFO hands them on), and
+        ``stall`` = (after piece i, seconds); returns when the line is free (−1 when stopped)."""
         byte_s = 10.0 / self.config.baud
         t = start
         for i, piece in enumerate(pieces):
-            t += len(piece) * byte_s
-            if self._stop.wait(timeout=max(0.0, t - time.monotonic())):
-                return -1.0
-            self._write(piece)
+            for j in range(0, len(piece), PACE_BYTES):
+                part = piece[j:j + PACE_BYTES]
+                t += len(part) * byte_s
+                if self._stop.wait(timeout=max(0.0, t - time.monotonic())):
+                    return -1.0
+                self._write(part)
             if stall is not None and stall[0] == i:
                 t += stall[1]
         return t
