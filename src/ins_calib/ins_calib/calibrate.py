@@ -61,10 +61,14 @@ def write_yaml(path: str, obj: dict[str, Any], header: str) -> None:
         raise CalibError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
-def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("bag", metavar="BAG", help="recorded bag (.mcap)")
+def _common(p: argparse.ArgumentParser, bag_optional: bool = False) -> None:
+    if bag_optional:
+        p.add_argument("bag", metavar="BAG", nargs="?", help="recorded bag (.mcap)")
+    else:
+        p.add_argument("bag", metavar="BAG", help="recorded bag (.mcap)")
     p.add_argument("--imu-topic", default=None,
-                   help="IMU topic (default: the bag's imu/data_raw in any namespace)")
+                   help="IMU topic (default: the bag's imu/data_raw in any namespace; "
+                        "live: imu/data_raw)")
     p.add_argument("--json", action="store_true",
                    help="print the result as one JSON object on the last line")
 
@@ -78,7 +82,8 @@ def _board_args(p: argparse.ArgumentParser) -> None:
                         "imu/board_calibration)")
 
 
-def _write_board(args: argparse.Namespace, rec: Recording, quantity: str, scale: np.ndarray,
+def _write_board(args: argparse.Namespace, rec: Recording | None, quantity: str,
+                 scale: np.ndarray,
                  bias: np.ndarray, cross: bool) -> None:
     from ins_calib.boardfile import updated_board_text
 
@@ -87,11 +92,11 @@ def _write_board(args: argparse.Namespace, rec: Recording, quantity: str, scale:
             text = Path(args.board).read_text(encoding="utf-8")
         except OSError as exc:
             raise CalibError(f"cannot read {args.board}: {exc.strerror or exc}") from None
-    elif rec.board_text:
+    elif rec is not None and rec.board_text:
         text = rec.board_text
     else:
-        raise CalibError(f"{args.bag}: no imu/board_calibration in the bag: give the board file "
-                         "it was converted with (--board)")
+        raise CalibError(f"{args.bag or 'live data'}: no recorded imu/board_calibration: give "
+                         "the board file the data was converted with (--board)")
     new = updated_board_text(text, quantity, scale, bias)
     try:
         Path(args.write_board).write_text(new, encoding="utf-8")
@@ -105,7 +110,16 @@ def _write_board(args: argparse.Namespace, rec: Recording, quantity: str, scale:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="what", required=True, metavar="accel|gyro|temperature")
     a = sub.add_parser("accel", help="bias, scale factor, cross-axis from a tumble")
-    _common(a)
+    _common(a, bag_optional=True)
+    a.add_argument("--live", action="store_true",
+                   help="guided tumble on the live imu/data_raw (instead of a bag): says which "
+                        "face to put up, detects rest, fits and writes when done")
+    a.add_argument("--orientations", type=int, default=12, metavar="N",
+                   help="--live: orientations to collect (6 … 12, default 12)")
+    a.add_argument("--hold", type=float, default=5.0, metavar="S",
+                   help="--live: time still in each orientation, s (default 5)")
+    a.add_argument("--timeout", type=float, default=900.0, metavar="S",
+                   help="--live: give up after this long, s (default 900)")
     a.add_argument("-o", "--output", default=None, metavar="FILE.yaml", help="write the result")
     a.add_argument("--model", choices=("auto", "full", "scale"), default="auto",
                    help="full (≥ 9 orientations), scale (bias and scale only, ≥ 6), auto")
@@ -148,12 +162,34 @@ def _header(rec: Recording) -> str:
             f"{len(rec.t_s)} samples)")
 
 
-def _gravity(rec: Recording, given: float | None) -> float:
+def _live_rests(args: argparse.Namespace) -> tuple[list[Any], str]:
+    from ins_calib.guide import TumbleGuide
+
+    if not 6 <= args.orientations <= 12:
+        raise CalibError("--orientations must be 6 … 12")
+    if not 1.0 <= args.hold <= 60.0 or args.timeout <= 0:
+        raise CalibError("--hold must be 1 … 60 s and --timeout > 0")
+    from ins_calib.live_node import run_live
+
+    guide = TumbleGuide(wanted=args.orientations, hold_s=args.hold)
+    topic = args.imu_topic or "imu/data_raw"
+    print(f"ins calibrate: accel --live: {args.orientations} orientations, {args.hold:g} s "
+          "still in each (Ctrl-C to stop)")
+    samples = run_live(guide, topic, args.timeout)
+    if not guide.done:
+        got = len(guide.taken)
+        why = "no IMU data arrived" if samples == 0 else f"{samples} IMU samples"
+        raise CalibError(f"stopped with {got} of {args.orientations} orientations ({why} on "
+                         f"{topic} within {args.timeout:g} s)")
+    return guide.taken, f"live {topic} ({samples} samples)"
+
+
+def _gravity(rec: Recording | None, given: float | None) -> float:
     if given is not None:
         if not 9.7 < given < 9.9:
             raise CalibError(f"--gravity {given} is not a gravity on Earth (9.7 … 9.9 m/s²)")
         return given
-    if rec.board_text:
+    if rec is not None and rec.board_text:
         import yaml
 
         try:
@@ -168,15 +204,24 @@ def _gravity(rec: Recording, given: float | None) -> float:
 def _run_accel(args: argparse.Namespace) -> int:
     from ins_calib.accel import fit_accel
 
-    rec = load_recording(args.bag, args.imu_topic)
-    rests = find_rest(rec.t_s, rec.accel_b_m_s2, rec.rate_b_rad_s, _rest_opts(args))
-    if not rests:
-        raise CalibError(f"{args.bag}: the board never stayed still for {args.min_rest:g} s "
-                         "(it moved throughout): hold it still in each orientation")
+    rec: Recording | None = None
+    if args.live:
+        if args.bag:
+            raise CalibError("--live reads the live imu/data_raw: give no BAG")
+        rests, header = _live_rests(args)
+    else:
+        if not args.bag:
+            raise CalibError("give a BAG (or --live for a guided tumble on the live data)")
+        rec = load_recording(args.bag, args.imu_topic)
+        rests = find_rest(rec.t_s, rec.accel_b_m_s2, rec.rate_b_rad_s, _rest_opts(args))
+        if not rests:
+            raise CalibError(f"{args.bag}: the board never stayed still for {args.min_rest:g} s "
+                             "(it moved throughout): hold it still in each orientation")
+        header = _header(rec)
     ori = group_orientations(rests)
     g = _gravity(rec, args.gravity)
     cal = fit_accel(ori, g, args.model)
-    print(f"ins calibrate: accel, {_header(rec)}")
+    print(f"ins calibrate: accel, {header}")
     model = "full (bias, scale factor, cross-axis)" if cal.model == "full" else \
         "bias and scale factor"
     print(f"  {len(rests)} rest periods, {len(ori)} distinct orientations; model {model}, "
@@ -201,9 +246,9 @@ def _run_accel(args: argparse.Namespace) -> int:
         "residuals_m_s2": cal.residuals_m_s2,
     }
     if args.output:
-        write_yaml(args.output, result, f"Accelerometer calibration (ins calibrate accel) of "
-                   f"{args.bag}.\nModel f_meas = K·f + b in imu_link axes, K lower triangular "
-                   "(scale factors on the diagonal, cross-axis below it).")
+        write_yaml(args.output, result, "Accelerometer calibration (ins calibrate accel) of "
+                   f"{args.bag or 'a live tumble'}.\nModel f_meas = K·f + b in imu_link axes, "
+                   "K lower triangular (scale factors on the diagonal, cross-axis below it).")
         print(f"  wrote {args.output}")
     if args.write_board:
         _write_board(args, rec, "accel", cal.scale_factor, cal.bias_m_s2, cal.model == "full")
