@@ -4,6 +4,7 @@ node fed over DDS in-process (loopback only, the test's own domain)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from calibdata import G, accel_truth, no_bias_wander, run_ins
 from ins_calib.accel import fit_accel, lower_triangular_equivalent
 from ins_calib.guide import TumbleGuide
@@ -76,3 +77,21 @@ def test_live_command_without_data_gives_one_line() -> None:
     assert "no IMU data arrived" in err and "Traceback" not in err + out
     code, _, err = run_ins(["calibrate", "accel"])
     assert code != 0 and "give a BAG" in err
+
+
+@pytest.mark.integration
+def test_ctrl_c_stops_the_live_tumble_with_one_line(procs) -> None:  # type: ignore[no-untyped-def]
+    import re
+    import signal
+    import time
+
+    p = procs.start("ins_bringup", "ins", ["calibrate", "accel", "--live", "--timeout", "60"])
+    deadline = time.monotonic() + 20.0
+    while "listening on" not in p.output() and time.monotonic() < deadline and p.running():
+        time.sleep(0.1)
+    assert "listening on /imu/data_raw" in p.output()
+    p.popen.send_signal(signal.SIGINT)
+    rc = p.popen.wait(timeout=15.0)
+    out = p.output()
+    assert rc != 0 and "Traceback" not in out, out
+    assert re.search(r"error: stopped with 0 of 12 orientations \(no IMU data arrived", out)

@@ -21,17 +21,17 @@ class TumbleNode(Node):
     """Collects ``imu/data_raw`` and runs the guide every ``period_s``; ``say`` gets its lines."""
 
     def __init__(self, guide: TumbleGuide, topic: str = "imu/data_raw",
-                 say: Callable[[str], None] = print, period_s: float = 0.1,
+                 say: Callable[[str], None] | None = None, period_s: float = 0.1,
                  **kwargs: Any) -> None:
         super().__init__("ins_calibrate_tumble", **kwargs)
         self.guide = guide
-        self.say = say
+        self.say: Callable[[str], None] = say or (lambda line: print(line, flush=True))
         self._lock = threading.Lock()
         self._buf: list[tuple[float, float, float, float, float, float, float]] = []
         self.samples = 0
         self.create_subscription(Imu, topic, self._on_imu, reliable(3000))
         self.create_timer(period_s, self._tick)
-        say(f"  listening on {self.resolve_topic_name(topic)}; {guide.prompt()}")
+        self.say(f"  listening on {self.resolve_topic_name(topic)}; {guide.prompt()}")
 
     def _on_imu(self, m: Imu) -> None:
         a, w = m.linear_acceleration, m.angular_velocity
@@ -52,13 +52,15 @@ class TumbleNode(Node):
 
 def run_live(guide: TumbleGuide, topic: str, timeout_s: float) -> int:
     """Spin the node until the guide has its orientations, Ctrl-C or ``timeout_s``; returns
-    the number of IMU samples received."""
+    the number of IMU samples received (the caller checks ``guide.done``)."""
     import time
 
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init()
+    # Ctrl-C stops the collection (KeyboardInterrupt here), not the process with a traceback.
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = TumbleNode(guide, topic)
         ex = SingleThreadedExecutor()
@@ -67,6 +69,8 @@ def run_live(guide: TumbleGuide, topic: str, timeout_s: float) -> int:
         try:
             while not guide.done and time.monotonic() < deadline:
                 ex.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            node.say(f"  stopped; {guide.prompt()}")
         finally:
             ex.remove_node(node)
             node.destroy_node()
