@@ -148,6 +148,14 @@
     heading_from_course: true
     # GPS ground speed above which the course gives the heading, m/s, range 0.5 .. 100.
     heading_min_speed_m_s: 3.0
+    # Non-holonomic constraint for a ground vehicle (no lateral and no vertical velocity of
+    # imu_link while moving; needs the board's forward axis along the vehicle's): bounds the
+    # error growth without GPS. bool.
+    nhc: true
+    # Its standard deviation (sideslip, bumps), m/s, range 1e-3 .. 10.
+    nhc_sigma_m_s: 0.1
+    # Applied above this estimated speed, m/s, range 0 .. 100.
+    nhc_min_speed_m_s: 1.0
     # Take the geodetic position of the odom origin from datum (else: the mean of the fixes in
     # the initialisation window, or the first fix moved by the solution's position). bool.
     use_datum: false

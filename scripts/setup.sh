@@ -46,6 +46,14 @@ if [ "$(cat ros2_ws/.build-stamp 2>/dev/null)" != "$src_hash" ] || [ ! -f ros2_w
             >build.log 2>&1 \
             || { cat build.log >&2; log "colcon build failed (see ros2_ws/build.log)"; exit 1; }
     )
+    # Compile the navigation loop once now (numba writes its cache next to the module), so
+    # the first strapdown_node or ins replay does not spend ~30 s compiling while it starts.
+    log "compiling the navigation loop (numba cache)"
+    (
+        # shellcheck disable=SC1091
+        source scripts/env.sh >/dev/null
+        python -c "from ins_nav_core.step import warm_up; warm_up()"
+    ) || { log "compiling the navigation loop failed"; exit 1; }
     echo "$src_hash" > ros2_ws/.build-stamp
 fi
 

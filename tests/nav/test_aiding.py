@@ -80,8 +80,10 @@ def test_outage_grows_the_covariance_and_the_fixes_pull_back(drive: ImuData) -> 
     h = _horizontal_error(core, d, out)
     sig = np.sqrt(cov[:, 0] + cov[:, 7])
     at = lambda s: round(s * RATE) - 1  # noqa: E731
-    assert sig[at(89.0)] > 10 * sig[at(59.0)]  # the covariance says so
+    assert sig[at(89.0)] > 3 * sig[at(59.0)]  # the covariance says so
     assert h[at(89.0)] < 3.0 * sig[at(89.0)]
+    assert h[at(70.0)] < 3.0  # 10 s into the outage (with the non-holonomic constraint)
+    assert h[at(89.9)] < 15.0  # 30 s into it
     assert h[at(100.0)] < 3.0  # back within 3 m 10 s after the GPS returns
     assert np.isfinite(out[valid]).all()
 

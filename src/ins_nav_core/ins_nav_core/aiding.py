@@ -55,8 +55,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ins_nav_core.errors_model import kalman_update
-from ins_nav_core.step import apply_correction, propagate_now, rotate_heading
+from ins_nav_core.step import filter_update, rotate_heading
 from ins_sim.geodesy import geodetic_to_enu
 
 if TYPE_CHECKING:
@@ -90,6 +89,9 @@ class AidingConfig:
     heading_from_course: bool = True
     heading_min_speed_m_s: float = 3.0
     datum: tuple[float, ...] = ()
+    nhc: bool = False
+    nhc_sigma_m_s: float = 0.1
+    nhc_min_speed_m_s: float = 1.0
 
     @property
     def active(self) -> bool:
@@ -129,6 +131,7 @@ class AidingCounters:
     rejected_innovation: int = 0
     gps_resets: int = 0
     zupts: int = 0
+    nhc_updates: int = 0
     rollbacks: int = 0
     heading_alignments: int = 0
 
@@ -146,6 +149,12 @@ class _Dynamic:
     rejections_in_row: int = 0
     last_update_ns: int | None = None
     last_nis: float = 0.0
+
+    def copy(self) -> _Dynamic:
+        c = copy.copy(self)
+        c.steps = list(self.steps)  # the arrays in it are never changed in place
+        c.acc = self.acc.copy()
+        return c
 
 
 def _skew(v: Float) -> Float:
@@ -170,6 +179,7 @@ class Aiding:
         self._queue: list[tuple[int, int, Any]] = []  # (stamp, seq, measurement) not applied yet
         self._applied: list[tuple[int, int, Any]] = []  # applied, kept for re-propagation
         self._seq = 0
+        self._rollback_to: int | None = None
         self._recount: set[int] = set()  # measurements re-applied by a roll-back: counted once
         self._rerun = False
         self._snaps: list[tuple[int, Any, Float, _Dynamic, list[tuple[int, int, Any]]]] = []
@@ -250,8 +260,16 @@ class Aiding:
         item = (int(t_ns), self._seq, m)
         self._queue.append(item)
         self._queue.sort(key=lambda x: (x[0], x[1]))
-        if t_ns <= t_last:
-            self._rollback(int(t_ns))
+        if t_ns <= t_last:  # late: roll back before the next samples (once for all late ones)
+            self._rollback_to = t_ns if self._rollback_to is None else min(self._rollback_to,
+                                                                            t_ns)
+
+    def flush(self) -> None:
+        """Do the roll-back that late measurements asked for (the core calls this before it
+        navigates new samples or shows its solution)."""
+        if self._rollback_to is not None:
+            t_m, self._rollback_to = self._rollback_to, None
+            self._rollback(t_m)
 
     # ------------------------------------------------------------------ the core's loop
     def next_stop_ns(self) -> int:
@@ -300,6 +318,8 @@ class Aiding:
                 and (t_ns - d.last_zupt_ns) * 1e-9 >= cfg.rest_window_s - 0.5 * cfg.step_s):
             self._zupt()
             d.last_zupt_ns = t_ns
+        elif cfg.nhc and not d.at_rest:
+            self._nhc()
         d.next_step_ns = t_ns + round(cfg.step_s * 1e9)
         self._snapshot()
         self._trim(t_ns)
@@ -343,28 +363,34 @@ class Aiding:
         if not self._rerun:
             self.counters.zupts += 1
 
+    def _nhc(self) -> None:
+        """Non-holonomic constraint of a ground vehicle: lateral and vertical body velocity
+        ≈ 0. v_b = C_nbᵀ·v_n, so δv_b = C_nbᵀ·δv + C_nbᵀ·[v̂×]·φ."""
+        s = self.core._st[0]
+        v = s["vel_enu_m_s"]
+        if float(np.linalg.norm(v)) < self.config.nhc_min_speed_m_s:
+            return
+        ct = s["c_nb"].reshape(3, 3).T
+        H = np.zeros((2, 15))
+        H[:, 3:6] = ct[1:3]
+        H[:, 6:9] = (ct @ _skew(v))[1:3]
+        r = -(ct @ v)[1:3]
+        R = np.eye(2) * self.config.nhc_sigma_m_s ** 2
+        if self._update(H, r, R, gate=False) and not self._rerun:
+            self.counters.nhc_updates += 1
+
     # ------------------------------------------------------------------ updates
     def _update(self, H: Float, r: Float, R: Float, gate: bool) -> bool:
         core = self.core
-        propagate_now(core._st, core._cfg, core.errors.P)
-        P = core.errors.P
-        S = H @ P @ H.T + R
-        try:
-            nis = float(r @ np.linalg.solve(S, r))
-        except np.linalg.LinAlgError:
-            self.counters.rejected_invalid += 1
+        g = self.config.gps_gate_chi2 if gate else 0.0
+        nis = filter_update(core._st, core._cfg, core.errors.P, np.ascontiguousarray(H),
+                            np.ascontiguousarray(r, dtype=np.float64), np.ascontiguousarray(R),
+                            g)
+        if nis < 0.0:
+            self.counters.rejected_invalid += self._counting
             return False
         self.dyn.last_nis = nis / len(r)
-        if gate and not nis <= self.config.gps_gate_chi2:
-            return False
-        dx = kalman_update(P, np.ascontiguousarray(H), np.ascontiguousarray(r),
-                           np.ascontiguousarray(R))
-        if not np.isfinite(dx).all():
-            core.errors.reset()
-            self.counters.rejected_invalid += 1
-            return False
-        apply_correction(core._st, core._cfg, dx)
-        return True
+        return not (gate and nis > g)
 
     def _apply(self, item: tuple[int, int, Any]) -> None:
         t_m, _, m = item
@@ -470,7 +496,7 @@ class Aiding:
         core = self.core
         s = core._st
         self._snaps.append((int(s[0]["t_prev_ns"]), s.copy(), core.errors.P.copy(),
-                            copy.deepcopy(self.dyn), list(self._applied)))
+                            self.dyn.copy(), list(self._applied)))
 
     def _trim(self, t_ns: int) -> None:
         horizon = t_ns - round(self.config.gps_max_age_s * 1e9)
@@ -503,7 +529,7 @@ class Aiding:
         for f, v in keep.items():
             core._st[0][f] = v
         core.errors.P[:] = P
-        self.dyn = copy.deepcopy(dyn)
+        self.dyn = dyn.copy()
         self._queue = sorted(self._queue + redo, key=lambda x: (x[0], x[1]))
         self._applied = list(applied_then)
         self._snaps = self._snaps[:k]

@@ -334,6 +334,7 @@ class NavCore:
         """
         t_ns = np.ascontiguousarray(t_ns, dtype=np.int64)
         imu = np.ascontiguousarray(imu, dtype=np.float64).reshape(-1, 6)
+        self.aiding.flush()
         n = len(t_ns)
         out = np.empty((n, N_SOLUTION))
         cov = np.empty((n, N_COVARIANCE))

@@ -100,6 +100,10 @@ PARAMS: list[Param] = [
     Param("heading_from_course", bool, "coarse heading from the GPS course at first motion"),
     Param("heading_min_speed_m_s", float, "GPS speed for the coarse heading, m/s", min=0.5,
           max=100.0),
+    Param("nhc", bool, "non-holonomic constraint: no lateral/vertical velocity (vehicles)"),
+    Param("nhc_sigma_m_s", float, "non-holonomic constraint std dev, m/s", min=1e-3, max=10.0),
+    Param("nhc_min_speed_m_s", float, "non-holonomic constraint above this speed, m/s",
+          min=0.0, max=100.0),
     Param("use_datum", bool, "take the odom origin's geodetic position from datum"),
     Param("datum", list, "geodetic position of the odom origin: lat deg, lon deg, alt m"),
     Param("fix_rate_hz", float, "rate of ins/fix, Hz", min=0.1, max=1000.0),
@@ -204,6 +208,9 @@ class NavConfig:
                 heading_from_course=bool(p.get("heading_from_course", True)),
                 heading_min_speed_m_s=float(p.get("heading_min_speed_m_s", 3.0)),
                 datum=tuple(datum) if p.get("use_datum", False) else (),
+                nhc=bool(p.get("nhc", False)),
+                nhc_sigma_m_s=float(p.get("nhc_sigma_m_s", 0.1)),
+                nhc_min_speed_m_s=float(p.get("nhc_min_speed_m_s", 1.0)),
             ),
         )
 

@@ -36,7 +36,12 @@ from numba import njit
 from numba.extending import register_jitable
 
 from ins_nav_core.attitude import matrix_to_euler, matrix_to_quat, quat_normalise
-from ins_nav_core.errors_model import bound_tilt, propagate, publish_covariance
+from ins_nav_core.errors_model import (
+    bound_tilt,
+    kalman_update,
+    propagate,
+    publish_covariance,
+)
 from ins_nav_core.mechanisation import (
     attitude_euler,
     attitude_quat,
@@ -48,7 +53,8 @@ from ins_nav_core.righting import correction
 from ins_nav_core.state import N_COVARIANCE, N_SOLUTION, new_config, new_state
 
 __all__ = [
-    "apply_correction", "nav_step", "navigate_block", "propagate_now", "rotate_heading", "warm_up",
+    "apply_correction", "filter_update", "nav_step", "navigate_block", "propagate_now",
+    "rotate_heading", "warm_up",
 ]
 
 
@@ -228,6 +234,34 @@ def apply_correction(st: Any, cfg_a: Any, dx: Any) -> None:
 
 
 @njit(cache=True)
+def filter_update(st: Any, cfg_a: Any, P: Any, H: Any, r: Any, R: Any, gate: float) -> float:
+    """One measurement update, compiled: P brought to the latest sample, the normalised
+    innovation squared rᵀS⁻¹r computed; if it is within ``gate`` (or ``gate`` ≤ 0: no gate)
+    the Kalman update of P and the feedback of the correction into the state. Returns the NIS
+    (negative when S is not positive definite or the correction is not finite; nothing
+    applied then); the caller compares it with the gate to know whether it was applied."""
+    propagate_now(st, cfg_a, P)
+    m = H.shape[0]
+    S = H @ P @ H.T + R
+    for i in range(m):
+        if not S[i, i] > 0.0:
+            return -1.0
+    nis = float(r @ np.linalg.solve(S, r))
+    if not math.isfinite(nis) or nis < 0.0:
+        return -1.0
+    if gate > 0.0 and nis > gate:
+        return nis
+    Pc = P.copy()
+    dx = kalman_update(P, H, r, R)
+    for i in range(15):
+        if not math.isfinite(dx[i]):
+            P[:, :] = Pc
+            return -1.0
+    apply_correction(st, cfg_a, dx)
+    return nis
+
+
+@njit(cache=True)
 def rotate_heading(st: Any, cfg_a: Any, delta: float) -> None:
     """Turn the solution about the vertical by ``delta`` (rad, counter-clockwise): attitude
     C_nb ← Rz(δ)·C_nb, velocity and the last acceleration ← Rz(δ)·(·)."""
@@ -271,3 +305,4 @@ def warm_up() -> None:
         propagate_now(st, cfg, P)
         apply_correction(st, cfg, np.zeros(15))
         rotate_heading(st, cfg, 0.0)
+        filter_update(st, cfg, P, np.eye(3, 15), np.zeros(3), np.eye(3), 0.0)
