@@ -354,25 +354,30 @@ def _soak() -> Iterator[object]:
         span_s = (stamps[-1] - stamps[0]) / 1e9 if len(stamps) else 0.0
         print(f"[bench]   soak {seconds:.0f} s: {len(stamps)} imu/data_raw samples over "
               f"{span_s:.1f} s, {missing} missing; recorder rc {rc}", file=sys.stderr)
+        yield Figure(f"imu/data_raw samples missing in the bag ({seconds:.0f} s, 2 kHz, busy)",
+                     missing, "samples", None, "", "0")
+        yield Figure("messages lost, reported by the recorder (all topics)", lost_meta,
+                     "messages", None, "", "0")
         for topic, n in gaps.items():
             rep = int(meta.get(f"sequence_gaps:{topic}", 0)) + int(meta.get(f"lost_dds:{topic}",
                                                                             0))
-            print(f"[bench]   {topic}: {n} missing by stamps, {rep} reported lost",
-                  file=sys.stderr)
-        yield Figure(f"imu/data_raw samples missing in the bag ({seconds:.0f} s, 2 kHz, busy)",
-                     missing, "samples", None, "", "0")
-        yield Figure("messages missing by stamps, all periodic topics", sum(gaps.values()),
-                     "messages", lost_meta, "lost reported by the recorder",
-                     "0; reported = missing")
+            # missing by stamps but not lost by the recorder: never published (upstream)
+            yield Figure(f"{topic} missing by stamps", n, "messages", rep,
+                         "of them lost by the recorder (reported)", "0")
         for name, rows in samples.items():
             if name == "busy" or len(rows) < 2:
                 continue
             growth = (rows[-1][1] - rows[1][1]) / 1024 if len(rows) > 2 else 0.0
+            after = [r for r in rows if r[0] >= 60.0]
+            growth60 = (after[-1][1] - after[0][1]) / 1024 if len(after) > 2 else None
             cpu = (rows[-1][2] - rows[0][2]) / max(1e-9, rows[-1][0] - rows[0][0]) * 100
             print(f"[bench]   {name}: RSS " + " ".join(f"{r[1] // 1024}" for r in rows)
                   + f" MB; CPU {cpu:.0f} %", file=sys.stderr)
             yield Figure(f"{name} RSS growth (10 s .. end)", round(growth, 2), "MB", None, "",
                          "< 5")
+            if growth60 is not None:
+                yield Figure(f"{name} RSS growth (60 s .. end)", round(growth60, 2), "MB", None,
+                             "", "< 5")
             yield Figure(f"{name} CPU", round(cpu, 1), "%", None, "", "-")
 
 
