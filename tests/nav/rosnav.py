@@ -46,6 +46,18 @@ class NodeRig:
         self.test.create_subscription(Imu, "imu/data", self._add(self.imu), reliable(5000))
         self.test.create_subscription(Vector3Stamped, "ins/attitude", self._add(self.att),
                                       reliable(5000))
+        from geometry_msgs.msg import TwistWithCovarianceStamped
+        from sensor_msgs.msg import NavSatFix
+
+        from ins_common.ros.qos import latched
+
+        self.pub_fix = self.test.create_publisher(NavSatFix, "gps/fix", reliable(50))
+        self.pub_vel = self.test.create_publisher(TwistWithCovarianceStamped, "gps/vel",
+                                                  reliable(50))
+        self.fused: list[Any] = []
+        self.datum: list[Any] = []
+        self.test.create_subscription(NavSatFix, "ins/fix", self._add(self.fused), reliable(500))
+        self.test.create_subscription(NavSatFix, "ins/datum", self._add(self.datum), latched())
         self.executor.add_node(self.nav)
         self.peer_executor = SingleThreadedExecutor(context=self.context)
         self.peer_executor.add_node(self.test)
@@ -80,7 +92,9 @@ class NodeRig:
 
     def publish(self, t_ns: np.ndarray, accel: np.ndarray, rate: np.ndarray,
                 temp_c: np.ndarray | None = None, temp_every: int = 30,
-                chunk: int = 150, pause_s: float = 0.02, realtime: bool = False) -> None:
+                chunk: int = 150, pause_s: float = 0.02, realtime: bool = False,
+                gps: list[tuple[int, Any, Any]] | None = None) -> None:
+        """``gps``: (IMU index after which to publish, gps/fix message, gps/vel message)."""
         from sensor_msgs.msg import Imu, Temperature
 
         from ins_common.ros.stamps import ns_to_stamp
@@ -102,6 +116,10 @@ class NodeRig:
             m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = (
                 float(v) for v in rate[i])
             self.pub_imu.publish(m)
+            while gps and gps[0][0] <= i:
+                _, fix, vel = gps.pop(0)
+                self.pub_fix.publish(fix)
+                self.pub_vel.publish(vel)
             if realtime:
                 due = t0 + (t_ns[i] - t_ns[0]) * 1e-9
                 delay = due - time.monotonic()

@@ -102,14 +102,14 @@ def test_wrong_initial_heading_is_fixed_by_the_gps_course(drive: ImuData) -> Non
 
 def test_the_solution_does_not_depend_on_when_a_fix_arrives() -> None:
     """Fixes handed in before the IMU reaches their stamp (queued) and 0.25 s after it (roll
-    back and re-navigate) give the same solution (compensation off: it is kept at its newest
-    value over a re-navigated span)."""
+    back and re-navigate, the temperature corrections re-applied where they first applied) give
+    the same solution."""
     d = sim_board_imu("drive", 40.0, seed=4, rest_s=10.0)
     # from 7 s on: both ways hand every fix to a navigating core (initialised at 5 s)
     fixes, vels = gps_measurements(d.truth, d.t_ns, seed=4, start_s=7.0)  # type: ignore[arg-type]
     res = []
     for latency in (-0.5, 0.25):
-        core = NavCore(make_aided_config(compensation=False))
+        core = NavCore(make_aided_config(), compensation())
         valid, out, _ = run_aided(core, d, fixes, vels, latency_s=latency, block=7)
         res.append((valid, out, core.aiding.counters))
     assert np.array_equal(res[0][0], res[1][0])
@@ -117,10 +117,10 @@ def test_the_solution_does_not_depend_on_when_a_fix_arrives() -> None:
     assert res[0][2].fixes_used == res[1][2].fixes_used
     # The solutions published between a fix's stamp and its arrival cannot know it; after
     # the arrival (and the roll-back) the two runs agree.
-    phase = np.mod(d.t_ns * 1e-9 - 7.0, 1.0)
+    phase = np.mod(d.t_ns * 1e-9, 1.0)  # the fixes are stamped on whole seconds
     v = res[0][0] & (d.t_ns * 1e-9 > 7.0) & (phase > 0.3) & (phase < 0.95)
     assert v.sum() > 5000
-    assert np.abs(res[0][1][v] - res[1][1][v]).max() < 1e-6
+    assert np.abs(res[0][1][v] - res[1][1][v]).max() < 1e-9
 
 
 def _navigating_core() -> tuple[NavCore, ImuData]:

@@ -10,10 +10,11 @@ import math
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
-from navdata import perfect_imu, sim_board_imu
+from navdata import gps_measurements, perfect_imu, sim_board_imu
 from rosnav import node_rig
 
 from ins_sim.trajectory import make_trajectory
@@ -120,7 +121,10 @@ def test_bad_parameter_stops_the_node_with_one_line() -> None:
 
 
 def _write_bag(path: Path, t: np.ndarray, a: np.ndarray, w: np.ndarray, temp: np.ndarray,
-               temp_every: int = 30) -> None:
+               temp_every: int = 30, extra: list[tuple[int, str, str, bytes]] | None = None
+               ) -> None:
+    """IMU and temperature at their stamps; ``extra`` (log time, topic, type, CDR) in between,
+    in log-time order."""
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import Imu, Temperature
 
@@ -130,7 +134,13 @@ def _write_bag(path: Path, t: np.ndarray, a: np.ndarray, w: np.ndarray, temp: np
     with BagWriter(path, compression="none", fsync=False) as bag:
         bag.add_channel("/imu/data_raw", "sensor_msgs/msg/Imu")
         bag.add_channel("/imu/temperature", "sensor_msgs/msg/Temperature")
+        more = sorted(extra or [], key=lambda e: e[0])
+        for topic, msgtype in sorted({(e[1], e[2]) for e in more}):
+            bag.add_channel(topic, msgtype)
         for i in range(len(t)):
+            while more and more[0][0] < int(t[i]):
+                lt, topic, _, data = more.pop(0)
+                bag.write(topic, data, lt)
             if i % temp_every == 0:
                 tm = Temperature()
                 tm.header.stamp = ns_to_stamp(int(t[i]))
@@ -144,6 +154,8 @@ def _write_bag(path: Path, t: np.ndarray, a: np.ndarray, w: np.ndarray, temp: np
             m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = (
                 float(v) for v in w[i])
             bag.write("/imu/data_raw", serialize_message(m), int(t[i]))
+        for lt, topic, _, data in more:
+            bag.write(topic, data, lt)
 
 
 def test_replay_gives_the_live_solution(tmp_path: Path) -> None:
@@ -207,3 +219,85 @@ def test_replay_rejects_bad_input(tmp_path: Path) -> None:
     with pytest.raises(InsError):
         replay.run(ap.parse_args([str(junk), "-o", str(tmp_path / "o.mcap")]))
     assert junk.read_bytes() == b"not a bag at all"  # the input is untouched
+
+
+def _gps_messages(fixes: list[Any], vels: list[Any], offset_ns: int
+                  ) -> tuple[list[Any], list[Any]]:
+    from geometry_msgs.msg import TwistWithCovarianceStamped
+    from sensor_msgs.msg import NavSatFix
+
+    from ins_common.ros.stamps import ns_to_stamp
+
+    fm, vm = [], []
+    for f, v in zip(fixes, vels, strict=True):
+        m = NavSatFix()
+        m.header.stamp = ns_to_stamp(f.t_ns + offset_ns)
+        m.header.frame_id = "gps"
+        m.status.status = f.status
+        m.latitude, m.longitude, m.altitude = f.lat_deg, f.lon_deg, f.alt_m
+        m.position_covariance = list(f.cov_enu_m2)
+        m.position_covariance_type = f.cov_type
+        fm.append(m)
+        t = TwistWithCovarianceStamped()
+        t.header = m.header
+        t.twist.twist.linear.x, t.twist.twist.linear.y, t.twist.twist.linear.z = v.vel_enu_m_s
+        c = [0.0] * 36
+        c[0], c[7], c[14] = v.cov_m2_s2[0], v.cov_m2_s2[4], v.cov_m2_s2[8]
+        t.twist.covariance = c
+        vm.append(t)
+    return fm, vm
+
+
+def test_replay_fuses_the_gps_as_the_live_node_does(tmp_path: Path) -> None:
+    """A drive with a 1 Hz GPS whose messages arrive 0.1 s after their stamps: the live node
+    (roll-back and re-navigation on each late fix) and ins replay of the same messages give
+    the same fused solution once each fix has arrived; both publish ins/fix and ins/datum."""
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import NavSatFix
+
+    from ins_bag.reader import BagReader
+    from ins_nav_core import replay
+
+    d = sim_board_imu("drive", 24.0, seed=7, rest_s=6.0)
+    assert d.temp_c is not None
+    off = 10**12
+    t = d.t_ns + off
+    fixes, vels = gps_measurements(d.truth, d.t_ns, seed=7, start_s=6.5)  # type: ignore[arg-type]
+    fm, vm = _gps_messages(fixes, vels, off)
+    late = [int(np.searchsorted(t, f.t_ns + off + 100_000_000)) for f in fixes]
+    bag_in, bag_out = tmp_path / "in.mcap", tmp_path / "out.mcap"
+    _write_bag(bag_in, t, d.accel, d.rate, d.temp_c,
+               extra=[(t[min(k, len(t) - 1)] + 1, "/gps/fix", "sensor_msgs/msg/NavSatFix",
+                       serialize_message(f)) for k, f in zip(late, fm, strict=True)]
+               + [(t[min(k, len(t) - 1)] + 2, "/gps/vel",
+                   "geometry_msgs/msg/TwistWithCovarianceStamped", serialize_message(v))
+                  for k, v in zip(late, vm, strict=True)])
+    ap = argparse.ArgumentParser()
+    replay.add_arguments(ap)
+    assert replay.run(ap.parse_args([str(bag_in), "-o", str(bag_out), "--progress",
+                                     "never"])) == 0
+    with BagReader(bag_out) as r:
+        offline = [deserialize_message(m.data, Odometry) for m in r.messages(["/ins/odom"])]
+        off_fix = [deserialize_message(m.data, NavSatFix) for m in r.messages(["/ins/fix"])]
+        off_datum = [deserialize_message(m.data, NavSatFix) for m in r.messages(["/ins/datum"])]
+    assert len(off_fix) > 100 and len(off_datum) == 1
+    with node_rig() as rig:
+        rig.publish(t, d.accel, d.rate, d.temp_c, realtime=True,
+                    gps=[(k, f, v) for k, f, v in zip(late, fm, vm, strict=True)])
+        assert rig.wait_for(lambda: len(rig.odom) >= len(offline), 10.0)
+        live = list(rig.odom)
+        st = rig.nav.core.status()
+        assert rig.wait_for(lambda: len(rig.datum) == 1 and len(rig.fused) > 100, 5.0)
+        datum = rig.datum[0]
+    assert st["gps_fixes_used"] > 10 and st["gps_rollbacks"] > 10
+    assert datum.latitude == pytest.approx(off_datum[0].latitude, abs=1e-9)  # 0.1 mm
+    assert datum.longitude == pytest.approx(off_datum[0].longitude, abs=1e-9)
+    assert len(live) == len(offline)
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in live]) - off
+    phase = np.mod(stamps * 1e-9, 1.0)  # the fixes are stamped on whole seconds
+    sel = (stamps * 1e-9 > 7.0) & (phase > 0.4) & (phase < 0.95)
+    lp = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in live])[sel]
+    op = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in offline])[sel]
+    assert sel.sum() > 2000
+    assert np.abs(lp - op).max() < 1e-3

@@ -36,9 +36,9 @@ this object's state; the navigated samples of the last ``gps_max_age_s`` are kep
 measurement stamped after the newest sample waits in a queue and is applied when the IMU
 reaches its stamp; one stamped before it rolls the solution back to the snapshot before its
 stamp and re-navigates the kept samples with every measurement of that span in stamp order. So
-the solution does not depend on when a fix arrives (live == ``ins replay``) — except the
-temperature correction, which keeps its newest value over the re-navigated span (it changes
-over minutes).
+the solution does not depend on when a fix arrives (live == ``ins replay``), with the
+temperature corrections, re-applied at the samples where they first applied (the events are
+kept with the history).
 
 Datum: ``odom`` keeps its origin at the position of initialisation; its geodetic position is
 the ``datum`` parameter, else the mean of the fixes stamped inside the initialisation window,
@@ -185,6 +185,9 @@ class Aiding:
         self._snaps: list[tuple[int, Any, Float, _Dynamic, list[tuple[int, int, Any]]]] = []
         self._hist_t: list[NDArray[np.int64]] = []
         self._hist_imu: list[Float] = []
+        # temperature corrections as applied (stamp, comp, t_temp_ns, has_temp, comp_on), so a
+        # re-navigation applies each at the same sample as the first pass
+        self.comp_events: list[tuple[int, Float, int, int, float]] = []
         self.datum = None if not self.config.datum else (
             float(self.config.datum[0]), float(self.config.datum[1]), float(self.config.datum[2]))
         self._init_fixes = []
@@ -204,6 +207,7 @@ class Aiding:
         self.dyn = _Dynamic(next_step_ns=t_ns)
         self._queue = [m for m in self._queue if m[0] > t_ns]
         self._applied, self._snaps, self._hist_t, self._hist_imu = [], [], [], []
+        self.comp_events = []
 
     # ------------------------------------------------------------------ measurements in
     def add_fix(self, fix: GpsFix) -> None:
@@ -264,6 +268,14 @@ class Aiding:
             self._rollback_to = t_ns if self._rollback_to is None else min(self._rollback_to,
                                                                             t_ns)
 
+    def note_temperature(self, t_ns: int) -> None:
+        """The core applied a temperature of stamp ``t_ns`` (kept while it may be re-run)."""
+        if not self._snaps:
+            return
+        s = self.core._st[0]
+        self.comp_events.append((int(t_ns), s["comp"].copy(), int(s["t_temp_ns"]),
+                                 int(s["has_temp"]), float(s["comp_on"])))
+
     def flush(self) -> None:
         """Do the roll-back that late measurements asked for (the core calls this before it
         navigates new samples or shows its solution)."""
@@ -282,13 +294,16 @@ class Aiding:
     def before_sample(self, t_ns: int) -> None:
         """Called before navigating the sample at ``t_ns`` (the state is at the previous one)."""
         d = self.dyn
+        step_due = t_ns >= d.next_step_ns
+        if step_due:  # before anything happens at this sample: a re-run repeats it all
+            self._snapshot()
         while self._queue and self._queue[0][0] <= t_ns:
             item = self._queue.pop(0)
             self._counting = item[1] not in self._recount
             self._apply(item)
             self._recount.discard(item[1])
             self._applied.append(item)
-        if t_ns >= d.next_step_ns:
+        if step_due:
             self._end_step(t_ns)
 
     def after_block(self, t_ns: NDArray[np.int64], imu: Float) -> None:
@@ -321,7 +336,6 @@ class Aiding:
         elif cfg.nhc and not d.at_rest:
             self._nhc()
         d.next_step_ns = t_ns + round(cfg.step_s * 1e9)
-        self._snapshot()
         self._trim(t_ns)
 
     def _rest(self, keep: int) -> bool:
@@ -509,6 +523,8 @@ class Aiding:
             self._hist_t.pop(0)
             self._hist_imu.pop(0)
         self._applied = [a for a in self._applied if a[0] > t0]
+        while self.comp_events and self.comp_events[0][0] <= t0:
+            self.comp_events.pop(0)
 
     def _rollback(self, t_m: int) -> None:
         """Re-navigate from the snapshot before ``t_m`` with the measurement in the queue."""
@@ -518,8 +534,7 @@ class Aiding:
         t_snap, st, P, dyn, applied_then = self._snaps[k]
         core = self.core
         s = core._st[0]
-        keep = {f: s[f].copy() for f in ("comp", "comp_on", "t_temp_ns", "has_temp",
-                                          "righting_on")}
+        keep = {"righting_on": s["righting_on"].copy()}
         redo = [a for a in self._applied if a not in applied_then]
         t_all = np.concatenate(self._hist_t) if self._hist_t else np.zeros(0, np.int64)
         imu_all = np.concatenate(self._hist_imu) if self._hist_imu else np.zeros((0, 6))
@@ -539,7 +554,7 @@ class Aiding:
         self._recount = {a[1] for a in redo}
         self._rerun = True
         try:
-            core.renavigate(t_re, imu_re)
+            core.renavigate(t_re, imu_re, [e for e in self.comp_events if e[0] > t_snap])
         finally:
             self._rerun = False
 

@@ -292,6 +292,8 @@ class NavCore:
         done, self._temp_pending = pend[:k], pend[k:]
         for t, c in done:
             self._apply_temperature(t, c)
+        if done and self._aid and self.phase is NavPhase.NAVIGATING:
+            self.aiding.note_temperature(upto_ns)  # they apply from the sample at upto_ns
 
     def _temperature_epoch(self, t_prev_ns: int) -> None:
         """The IMU stamps jumped back from ``t_prev_ns``: the temperature history restarts;
@@ -379,21 +381,34 @@ class NavCore:
             k = i + int(np.argmax(hit)) if hit.any() else len(t_ns)
         return max(i + 1, min(end, k)) if end > i else end
 
-    def renavigate(self, t_ns: NDArray[np.int64], imu: NDArray[np.float64]) -> None:
+    def renavigate(self, t_ns: NDArray[np.int64], imu: NDArray[np.float64],
+                   comp_events: list[tuple[int, NDArray[np.float64], int, int, float]]) -> None:
         """Navigate samples again after a roll-back (:mod:`ins_nav_core.aiding`): the same loop,
-        no counters, no outputs, the temperature correction as it is."""
+        no counters, no outputs; ``comp_events`` (the temperature corrections as they were
+        applied) are applied again before the first sample at or after their stamps."""
         n = len(t_ns)
         out = np.empty((n, N_SOLUTION))
         cov = np.empty((n, N_COVARIANCE))
+        s = self._st[0]
+        ev = list(comp_events)
         i = 0
         while i < n:
-            end = self._aiding_end(t_ns, i, n, True)
+            t_i = int(t_ns[i])
+            while ev and ev[0][0] <= t_i:
+                _, comp, t_temp, has_temp, comp_on = ev.pop(0)
+                s["comp"], s["t_temp_ns"], s["has_temp"], s["comp_on"] = (comp, t_temp,
+                                                                          has_temp, comp_on)
+            end = n if not ev else int(np.searchsorted(t_ns, ev[0][0], side="left"))
+            end = self._aiding_end(t_ns, i, max(end, i + 1), True)
             j = _step.navigate_block(t_ns[:end], imu[:end], self._st, self._cfg,
                                      self.errors.P, out, cov, i)
             if j <= i:
                 break  # cannot happen for samples navigated before; never loop forever
             self.aiding.after_block(t_ns[i:j], imu[i:j])
             i = j
+        for _, comp, t_temp, has_temp, comp_on in ev:  # stamped after the last sample
+            s["comp"], s["t_temp_ns"], s["has_temp"], s["comp_on"] = (comp, t_temp, has_temp,
+                                                                      comp_on)
 
     def _navigable_end(self, t_ns: NDArray[np.int64], i: int, monotone: bool) -> int:
         """Apply the temperatures due at sample ``i``; the compiled loop may run up to the

@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from numpy.typing import NDArray
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, NavSatFix, Temperature
 
 from ins_bag.qos import OfferedQos
@@ -43,7 +43,7 @@ from ins_common.errors import ConfigError, InsError
 from ins_common.params import validate_value
 from ins_nav_core import cdr
 from ins_nav_core.core import NavCore
-from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
+from ins_nav_core.gps_msgs import FusedFixes, fix_from_msg, to_navsatfix, velocity_from_msg
 from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 
 __all__ = ["add_arguments", "load_params", "run"]
@@ -56,6 +56,8 @@ OUT_TOPICS = {
     "/ins/odom": "nav_msgs/msg/Odometry",
     "/imu/data": "sensor_msgs/msg/Imu",
     "/ins/attitude": "geometry_msgs/msg/Vector3Stamped",
+    "/ins/fix": "sensor_msgs/msg/NavSatFix",
+    "/ins/datum": "sensor_msgs/msg/NavSatFix",
 }
 
 
@@ -66,7 +68,8 @@ _OUT_ORDER = ["/ins/odom", "/imu/data", "/ins/attitude"]  # per sample, as the n
 class _Replayer:
     """One batch of input messages → the core → the three outputs in the bag."""
 
-    def __init__(self, core: NavCore, bag: BagWriter, imu_topic: str, every: int) -> None:
+    def __init__(self, core: NavCore, bag: BagWriter, imu_topic: str, every: int,
+                 fix_rate_hz: float = 10.0) -> None:
         self.core = core
         self.bag = bag
         self.imu_topic = imu_topic
@@ -85,6 +88,8 @@ class _Replayer:
         self.imu_epoch = 0
         self.temp_epoch = 0
         self.gps_count = 0
+        self.fixes = FusedFixes(fix_rate_hz)
+        self.gps_frame = "gps"
         self.gps_bad = 0
         self.last_gps_error = ""
 
@@ -133,7 +138,9 @@ class _Replayer:
         self.gps_count += 1
         try:
             if m.topic in FIX_TOPICS:
-                self.core.add_gps_fix(fix_from_msg(deserialize_message(m.data, NavSatFix)))
+                msg = deserialize_message(m.data, NavSatFix)
+                self.gps_frame = msg.header.frame_id or self.gps_frame
+                self.core.add_gps_fix(fix_from_msg(msg))
             else:
                 self.core.add_gps_velocity(velocity_from_msg(
                     deserialize_message(m.data, TwistWithCovarianceStamped)))
@@ -260,7 +267,28 @@ class _Replayer:
         datas[0::3], datas[1::3], datas[2::3] = odom, imu_out, att
         times = np.repeat(lt, 3)
         self.bag.write_many(_OUT_ORDER * m, datas, times)
+        self._write_fixes(t, out, cov, lt)
         return m
+
+    def _write_fixes(self, t: NDArray[np.int64], out: NDArray[np.float64],
+                     cov: NDArray[np.float64], lt: NDArray[np.int64]) -> None:
+        """ins/datum when it is set and ins/fix at fix_rate_hz, as the node publishes them."""
+        datum = self.core.aiding.datum
+        topics: list[str] = []
+        datas: list[bytes] = []
+        times: list[int] = []
+        if self.fixes.new_datum(datum):
+            assert datum is not None
+            topics.append("/ins/datum")
+            datas.append(serialize_message(to_navsatfix(int(t[-1]), datum, [0.0] * 9,
+                                                        self.gps_frame)))
+            times.append(int(lt[-1]))
+        for i, ts, llh, c in self.fixes.rows(t, out, cov, datum):
+            topics.append("/ins/fix")
+            datas.append(serialize_message(to_navsatfix(ts, llh, c, BASE_FRAME)))
+            times.append(int(lt[i]))
+        if topics:
+            self.bag.write_many(topics, datas, np.asarray(times, dtype=np.int64))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -330,13 +358,14 @@ def run(args: argparse.Namespace) -> int:
         with BagWriter(out_path, compression=args.compression, overwrite=args.overwrite,
                        fsync=False) as bag:
             for topic, msgtype in OUT_TOPICS.items():
-                bag.add_channel(topic, msgtype, qos)
+                bag.add_channel(topic, msgtype, [OfferedQos(depth=1, durability="transient_local")]
+                                if topic == "/ins/datum" else qos)
             bar: Any = None
             if show:
                 from tqdm import tqdm
 
                 bar = tqdm(total=total, unit="msg", file=sys.stderr, mininterval=0.5)
-            rp = _Replayer(core, bag, imu_topic, every)
+            rp = _Replayer(core, bag, imu_topic, every, float(params["fix_rate_hz"]))
             stream = reader.messages(topics)
             batch: list[BagMessage] = list(itertools.islice(stream, BATCH))
             while len(batch) >= BATCH:

@@ -34,7 +34,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.task import Future
-from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus, Temperature
+from sensor_msgs.msg import Imu, NavSatFix, Temperature
 from std_srvs.srv import SetBool, Trigger
 
 from ins_common.config import config_path
@@ -45,11 +45,10 @@ from ins_common.ros.runner import run_node
 from ins_common.ros.stamps import ns_to_stamp, stamp_to_ns
 from ins_nav_core import cdr
 from ins_nav_core.core import NavBlock, NavOutput, NavPhase
-from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
+from ins_nav_core.gps_msgs import FusedFixes, fix_from_msg, to_navsatfix, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
 from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 from ins_nav_core.step import warm_up
-from ins_sim.geodesy import enu_to_geodetic
 
 __all__ = [
     "PARAMS", "StrapdownNode", "build_core", "main", "to_attitude", "to_imu", "to_odometry",
@@ -87,20 +86,6 @@ def to_imu(out: NavOutput, frame_id: str) -> Imu:
     a = m.linear_acceleration
     a.x, a.y, a.z = out.accel_b_m_s2
     m.linear_acceleration_covariance = out.accel_cov
-    return m
-
-
-def to_navsatfix(t_ns: int, llh: tuple[float, float, float], cov_enu: list[float],
-                 frame_id: str) -> NavSatFix:
-    """A fused (or datum) position as NavSatFix: WGS-84, ellipsoidal altitude, ENU covariance."""
-    m = NavSatFix()
-    m.header.stamp = ns_to_stamp(t_ns)
-    m.header.frame_id = frame_id
-    m.status.status = NavSatStatus.STATUS_FIX
-    m.status.service = NavSatStatus.SERVICE_GPS
-    m.latitude, m.longitude, m.altitude = llh
-    m.position_covariance = [float(v) for v in cov_enu]
-    m.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
     return m
 
 
@@ -143,13 +128,12 @@ class StrapdownNode(Node):
         self.pub_att = self.create_publisher(Vector3Stamped, "ins/attitude", reliable(depth))
         self.pub_fix = self.create_publisher(NavSatFix, "ins/fix", reliable(100))
         self.pub_datum = self.create_publisher(NavSatFix, "ins/datum", latched())
-        self._fix_period_ns = int(1e9 / float(p["fix_rate_hz"]))
-        self._last_fix_ns: int | None = None
-        self._datum_sent: tuple[float, float, float] | None = None
-        self.create_subscription(NavSatFix, "gps/fix", self._on_gps_fix, reliable(50),
-                                 callback_group=data_group)
-        self.create_subscription(TwistWithCovarianceStamped, "gps/vel", self._on_gps_vel,
-                                 reliable(50), callback_group=data_group)
+        self._fixes = FusedFixes(float(p["fix_rate_hz"]))
+        self._fix_sub = self.create_subscription(NavSatFix, "gps/fix", self._on_gps_fix,
+                                                 reliable(50), callback_group=data_group)
+        self._vel_sub = self.create_subscription(TwistWithCovarianceStamped, "gps/vel",
+                                                 self._on_gps_vel, reliable(50),
+                                                 callback_group=data_group)
         self._imu_sub = self.create_subscription(Imu, "imu/data_raw", self._on_imu, sub_qos,
                                                  callback_group=data_group, raw=True)
         self._temp_sub = self.create_subscription(
@@ -192,6 +176,13 @@ class StrapdownNode(Node):
         temps: list[bytes] = []
         while (tm := self._take(self._temp_sub)) is not None:
             temps.append(tm)
+        # GPS messages waiting now were received before the IMU samples drained below: hand
+        # them in first (each applies at its stamp, late ones by a roll-back), so a long drain
+        # does not move a fix behind IMU samples that came after it.
+        while (fx := self._take(self._fix_sub)) is not None:
+            self._on_gps_fix(fx)
+        while (vl := self._take(self._vel_sub)) is not None:
+            self._on_gps_vel(vl)
         datas = [data]
         for _ in range(_DRAIN_MAX):
             nxt = self._take(self._imu_sub)
@@ -281,22 +272,13 @@ class StrapdownNode(Node):
     def _publish_fix(self, blk: NavBlock, idx: np.ndarray) -> None:
         """ins/fix at fix_rate_hz (of IMU stamps) and ins/datum whenever the datum is set."""
         datum = self.core.aiding.datum
-        if datum is None:
-            return
-        if datum != self._datum_sent:
-            self._datum_sent = datum
+        if self._fixes.new_datum(datum):
+            assert datum is not None
             self.pub_datum.publish(to_navsatfix(int(blk.t_ns[idx[-1]]), datum, [0.0] * 9,
                                                 self._gps_frame))
-        for i in idx.tolist():
-            t = int(blk.t_ns[i])
-            if self._last_fix_ns is not None and 0 <= t - self._last_fix_ns < self._fix_period_ns:
-                continue
-            self._last_fix_ns = t
-            lat, lon, alt = enu_to_geodetic(blk.out[i, 0:3], datum)
-            c = blk.cov[i]
-            cov = [c[0], c[1], c[2], c[6], c[7], c[8], c[12], c[13], c[14]]
-            self.pub_fix.publish(to_navsatfix(t, (float(lat), float(lon), float(alt)), cov,
-                                              self._base_frame))
+        for _, t, llh, cov in self._fixes.rows(blk.t_ns[idx], blk.out[idx], blk.cov[idx],
+                                                 datum):
+            self.pub_fix.publish(to_navsatfix(t, llh, cov, self._base_frame))
 
     def _on_gps_fix(self, msg: NavSatFix) -> None:
         self._gps_frame = msg.header.frame_id or self._gps_frame
