@@ -160,7 +160,8 @@ class NmeaFramer:
         if stop in (0x0D, 0x0A):
             out.append(line.decode("ascii"))
             self.starts.append(when)
-            return m.end()
+            nxt = m.end()
+            return nxt + 1 if stop == 0x0D and nxt < n and buf[nxt] == 0x0A else nxt
         if stop == 0x24:  # '$': a new sentence starts inside this one
             if _TAIL_CHECKSUM.search(line):
                 self.counters.concatenated += 1

@@ -219,7 +219,7 @@ class NmeaInterpreter:
             return None
         kind = getattr(msg, "sentence_type", None)
         talker = getattr(msg, "talker", None)
-        data = list(msg.data)
+        data: list[str] = msg.data
         if not isinstance(kind, str) or not isinstance(talker, str):
             # Proprietary ($PUBX, $PSRF...) or query sentences: valid, part of the epoch,
             # told apart by their address (and u-blox's message ID).

@@ -171,8 +171,8 @@ def serial_stream(truth: Any, duration_s: float, config: SimReceiverConfig | Non
 
 
 PACE_BYTES = 8
-"""The pty writer hands on this many bytes at a time (the first byte's receive time is then
-within 8 byte times of the epoch's: 8 ms at 9600 baud)."""
+"""The pty writer hands on an epoch's first bytes this many at once, so the first byte's receive
+time is within 8 byte times of the epoch's (8 ms at 9600 baud); then sentence by sentence."""
 
 
 class SimReceiver:
@@ -342,14 +342,15 @@ class SimReceiver:
 
     def _write_paced(self, pieces: list[bytes], start: float,
                      stall: tuple[int, float] | None = None) -> float:
-        """Write sentence by sentence, each in parts of :data:`PACE_BYTES` written when their
-        last byte would have left the wire at the baud rate (as a UART FIFO hands them on), and
-        ``stall`` = (after piece i, seconds); returns when the line is free (−1 when stopped)."""
+        """Write sentence by sentence, each when its last byte would have left the wire at the
+        baud rate — the epoch's first :data:`PACE_BYTES` on their own, as a UART FIFO hands
+        them on — and ``stall`` = (after piece i, seconds); returns when the line is free (−1
+        when stopped)."""
         byte_s = 10.0 / self.config.baud
         t = start
         for i, piece in enumerate(pieces):
-            for j in range(0, len(piece), PACE_BYTES):
-                part = piece[j:j + PACE_BYTES]
+            parts = [piece[:PACE_BYTES], piece[PACE_BYTES:]] if i == 0 else [piece]
+            for part in parts:
                 t += len(part) * byte_s
                 if self._stop.wait(timeout=max(0.0, t - time.monotonic())):
                     return -1.0
