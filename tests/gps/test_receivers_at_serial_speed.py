@@ -310,3 +310,22 @@ def test_a_nav_pvt_for_a_time_already_published_from_nmea_is_dropped() -> None:
     (pvt1,) = ubx_nav_frames(1, TRUTH, cfg)
     (second,) = dec.feed(pvt1, 1_000_000_000)  # the next epoch: NAV-PVT alone, at once
     assert second.source == "ubx"
+
+
+def test_nav_pvt_status_from_its_flags() -> None:
+    from pyubx2 import GET, UBXMessage
+
+    def status(**kw: int) -> FixStatus:
+        fields = {"iTOW": 1000, "year": 2026, "month": 6, "day": 15, "hour": 12,
+                  "validDate": 1, "validTime": 1, "fullyResolved": 1, "fixType": 3,
+                  "gnssFixOk": 1, "lat": 47.0, "lon": 8.0, "height": 500_000, **kw}
+        dec = GpsStreamDecoder()
+        frame = UBXMessage("NAV", "NAV-PVT", GET, **fields).serialize()
+        (f,) = dec.feed(frame, 0) + dec.flush()
+        return f.status
+
+    assert status() == FixStatus.FIX
+    assert status(diffSoln=1) == FixStatus.SBAS_FIX
+    assert status(carrSoln=1) == status(carrSoln=2) == FixStatus.GBAS_FIX
+    for bad in ({"gnssFixOk": 0}, {"fixType": 1}, {"fixType": 5}, {"invalidLlh": 1}):
+        assert status(**bad) == FixStatus.NO_FIX, bad

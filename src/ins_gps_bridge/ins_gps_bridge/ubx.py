@@ -9,7 +9,8 @@ From NAV-PVT (u-blox interface description; pyubx2 applies the scalings):
 
 - status: ``gnssFixOk`` and fixType 2 (2-D), 3 (3-D) or 4 (GNSS + dead reckoning) -> FIX,
   SBAS_FIX with ``diffSoln``, GBAS_FIX with ``carrSoln`` 1 (float) or 2 (fixed); fixType 0, 1
-  (dead reckoning only), 5 (time only) or no gnssFixOk -> NO_FIX (NaN position).
+  (dead reckoning only), 5 (time only), no gnssFixOk or ``invalidLlh`` -> NO_FIX (NaN
+  position).
 - position: ``lat``, ``lon`` (deg), ``height`` (mm above the ellipsoid: no geoid needed).
 - covariance: NAV-COV ``posCov*`` (NED, m²) rotated to ENU, KNOWN; else ``hAcc``² on east
   and north and ``vAcc``² up (mm -> m), DIAGONAL_KNOWN (hAcc taken as the σ of each
@@ -44,7 +45,8 @@ _FIX_TYPES = (2, 3, 4)
 
 
 def _status(pvt: Any) -> FixStatus:
-    if not getattr(pvt, "gnssFixOk", False) or pvt.fixType not in _FIX_TYPES:
+    if (not getattr(pvt, "gnssFixOk", False) or pvt.fixType not in _FIX_TYPES
+            or getattr(pvt, "invalidLlh", False)):
         return FixStatus.NO_FIX
     if getattr(pvt, "carrSoln", 0) in (1, 2):
         return FixStatus.GBAS_FIX
