@@ -24,6 +24,7 @@ Array = NDArray[np.float64]
 IMU_TYPE = "sensor_msgs/msg/Imu"
 TEMP_TYPE = "sensor_msgs/msg/Temperature"
 STRING_TYPE = "std_msgs/msg/String"
+BATCH = 50_000  # messages decoded at once
 
 
 @dataclass(frozen=True)
@@ -108,32 +109,52 @@ def load_recording(path: str | Path, imu_topic: str | None = None) -> Recording:
             want.append(cal_topic)
         imu_datas: list[bytes] = []
         temp_datas: list[bytes] = []
+        imu_t: list[NDArray[np.int64]] = []
+        imu_v: list[Array] = []
+        tmp_t: list[NDArray[np.int64]] = []
+        tmp_c: list[Array] = []
         board_text: str | None = None
+
+        def flush() -> None:  # decode in batches: the raw messages never all sit in memory
+            try:
+                if imu_datas:
+                    d = decode_imu(imu_datas)
+                    imu_t.append(d.t_ns)
+                    imu_v.append(d.imu)
+                if temp_datas:
+                    e = decode_temperature(temp_datas)
+                    tmp_t.append(e.t_ns)
+                    tmp_c.append(e.temp_c)
+            except ValueError as exc:
+                raise CalibError(f"{bag}: {topic}: {exc}") from None
+            imu_datas.clear()
+            temp_datas.clear()
+
         try:
             for m in reader.messages(want):
                 if m.topic == topic:
                     imu_datas.append(m.data)
+                    if len(imu_datas) >= BATCH:
+                        flush()
                 elif m.topic == temp_topic:
                     temp_datas.append(m.data)
                 elif board_text is None:
                     board_text = _decode_string(m.data)
         except BagError as exc:
             raise CalibError(str(exc)) from None
-    if not imu_datas:
+        flush()
+    if not imu_t:
         raise CalibError(f"{bag}: no messages on {topic}")
-    try:
-        imu = decode_imu(imu_datas)
-        temp = decode_temperature(temp_datas) if temp_datas else None
-    except ValueError as exc:
-        raise CalibError(f"{bag}: {topic}: {exc}") from None
-    order = np.argsort(imu.t_ns, kind="stable")
-    t_ns = imu.t_ns[order]
+    all_t = np.concatenate(imu_t)
+    order = np.argsort(all_t, kind="stable")
+    t_ns = all_t[order]
     t0 = int(t_ns[0])
-    vals = imu.imu[order]
-    if temp is not None:
-        o2 = np.argsort(temp.t_ns, kind="stable")
-        temp_t: Array = ((temp.t_ns[o2] - t0) * 1e-9).astype(np.float64)
-        temp_c = temp.temp_c[o2]
+    vals = np.concatenate(imu_v)[order]
+    if tmp_t:
+        tt = np.concatenate(tmp_t)
+        o2 = np.argsort(tt, kind="stable")
+        temp_t: Array = ((tt[o2] - t0) * 1e-9).astype(np.float64)
+        temp_c: Array = np.concatenate(tmp_c)[o2]
     else:
         temp_t, temp_c = np.empty(0), np.empty(0)
     good = np.all(np.isfinite(vals), axis=1)
