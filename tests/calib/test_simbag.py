@@ -127,3 +127,18 @@ def test_rate_table_spins_whole_turns_about_one_axis_at_a_time() -> None:
     assert np.abs(ang[-1]).max() < 1e-6
     assert np.abs(ang).max() == pytest.approx(360.0, abs=0.1)
     np.testing.assert_allclose(s.specific_force_b_m_s2[-1], [0.0, 0.0, G], atol=1e-9)
+
+
+def test_two_clocks_in_one_topic_are_refused(tmp_path: Path) -> None:
+    a = simulate("static_level", 2.0, 50.0, seed=1)
+    b = simulate("static_level", 2.0, 50.0, seed=2)
+    bag = tmp_path / "two_clocks.mcap"
+    with BagWriter(bag) as w:
+        w.add_channel("/imu/data_raw", "sensor_msgs/msg/Imu", [OfferedQos()])
+        ia = encode_imu(a.t_ns, a.accel_b_m_s2, a.rate_b_rad_s)
+        ib = encode_imu(b.t_ns - 1_000_000_000_000_000, b.accel_b_m_s2, b.rate_b_rad_s)
+        for k, (da, db) in enumerate(zip(ia, ib, strict=True)):  # interleaved, as received
+            w.write("/imu/data_raw", da, int(a.t_ns[k]))
+            w.write("/imu/data_raw", db, int(a.t_ns[k]))
+    code, _, err = run_ins(["calibrate", "gyro", str(bag)])
+    assert code != 0 and err.count("\n") == 1 and "two publishers" in err, err

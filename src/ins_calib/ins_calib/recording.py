@@ -25,6 +25,7 @@ IMU_TYPE = "sensor_msgs/msg/Imu"
 TEMP_TYPE = "sensor_msgs/msg/Temperature"
 STRING_TYPE = "std_msgs/msg/String"
 BATCH = 50_000  # messages decoded at once
+MAX_GAP_S = 3600.0  # a longer jump between consecutive stamps is not one recording
 
 
 @dataclass(frozen=True)
@@ -146,9 +147,18 @@ def load_recording(path: str | Path, imu_topic: str | None = None) -> Recording:
     if not imu_t:
         raise CalibError(f"{bag}: no messages on {topic}")
     all_t = np.concatenate(imu_t)
+    back = int(np.count_nonzero(np.diff(all_t) < 0))
+    if back > max(2, len(all_t) // 200):
+        raise CalibError(f"{bag}: the stamps on {topic} go back {back} times in "
+                         f"{len(all_t)} messages: two publishers, or a restarted clock? "
+                         "Record one source (or choose the topic with --imu-topic)")
     order = np.argsort(all_t, kind="stable")
     t_ns = all_t[order]
     t0 = int(t_ns[0])
+    if len(t_ns) > 1 and float(np.diff(t_ns).max()) > MAX_GAP_S * 1e9:
+        raise CalibError(f"{bag}: the stamps on {topic} jump by "
+                         f"{float(np.diff(t_ns).max()) * 1e-9:.0f} s: two clocks in one topic? "
+                         "Record one source")
     vals = np.concatenate(imu_v)[order]
     if tmp_t:
         tt = np.concatenate(tmp_t)
