@@ -9,8 +9,13 @@ the time the receiver's bytes take on the wire (the floor of any latency).
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
+import types
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import pynmea2
 
@@ -37,6 +42,26 @@ def _best_of(fn: Callable[[], None], repeats: int = 5) -> float:
     return best
 
 
+_BEFORE_ISSUE_13 = "2557ec5"  # the last commit before the GPS bridge's rewrite (issue 13)
+
+
+def _decoder_before_issue_13() -> Any:
+    """The decoder class as it was before issue 13, from the git history (None without git):
+    a same-run comparison of the old and the new interpretation."""
+    try:
+        src = subprocess.run(
+            ["git", "show", f"{_BEFORE_ISSUE_13}:src/ins_gps_bridge/ins_gps_bridge/nmea.py"],
+            cwd=Path(__file__).resolve().parent, capture_output=True, text=True, check=True,
+            timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    name = "nmea_before_issue_13"
+    mod = types.ModuleType(name)
+    sys.modules[name] = mod  # dataclasses look their module up
+    exec(compile(src, name, "exec"), mod.__dict__)
+    return mod.GpsStreamDecoder
+
+
 @case("gps_interpreter")
 def bench_interpreter() -> list[Figure]:
     """Sentences/s through framer + pynmea2 + epoch interpretation (u-blox F9 style stream)."""
@@ -60,8 +85,22 @@ def bench_interpreter() -> list[Figure]:
         k += len(dec.flush())
         fixes.append(k)
 
-    t_bare = _best_of(bare)
-    t_full = _best_of(full)
+    old_cls = _decoder_before_issue_13()
+
+    def old() -> None:
+        dec = old_cls()
+        for i, c in enumerate(chunks):
+            dec.feed(c, i)
+        dec.flush()
+
+    # Interleaved, best of 7 each: a loaded machine slows all three alike.
+    runs = [bare, full] + ([old] if old_cls is not None else [])
+    best = [float("inf")] * len(runs)
+    for _ in range(7):
+        for j, fn in enumerate(runs):
+            best[j] = min(best[j], _best_of(fn, repeats=1))
+    t_bare, t_full = best[0], best[1]
+    t_old = best[2] if old_cls is not None else None
     assert fixes[-1] == len(stream), "every epoch must give one fix"
     rate_full = n / t_full
     # What a receiver can send: 82-character lines at 115200 baud, 10 bits a character.
@@ -69,6 +108,9 @@ def bench_interpreter() -> list[Figure]:
     return [
         Figure("sentences_per_s", rate_full, "1/s", baseline=n / t_bare,
                baseline_name="bare pynmea2.parse(check=True)"),
+        Figure("sentences_per_s vs the decoder before issue 13", rate_full, "1/s",
+               baseline=None if t_old is None else n / t_old,
+               baseline_name=f"nmea.py at {_BEFORE_ISSUE_13} (git history)"),
         Figure("epochs_per_s", len(stream) / t_full, "1/s"),
         Figure("cpu_share_at_115200_baud", 100.0 * line_rate_115200 / rate_full, "%",
                goal="< 10 % of one core for a saturated 115200-baud line"),

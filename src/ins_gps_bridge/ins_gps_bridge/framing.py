@@ -26,7 +26,6 @@ _STOP = re.compile(rb"[\r\n$]|[^\x20-\x7e]")
 _TAIL_CHECKSUM = re.compile(rb"\*[0-9A-Fa-f]{2}$")
 _WHITESPACE = re.compile(rb"[\r\n]")
 _LINE_END_OR_START = re.compile(rb"[\r\n$]")
-_START = re.compile(rb"\$|\xb5\x62")
 
 
 def ubx_checksum(body: bytes | bytearray) -> bytes:
@@ -95,6 +94,7 @@ class NmeaFramer:
     def _scan(self, buf: bytearray, out: list[str], old_len: int, t_ns: int) -> int:
         pos = 0
         n = len(buf)
+        ubx = -2  # next UBX sync at or after pos (-1: none left), looked up when passed
         while pos < n:
             if self._discarding:
                 m = _LINE_END_OR_START.search(buf, pos)
@@ -103,11 +103,13 @@ class NmeaFramer:
                 self._discarding = False
                 pos = m.start()
                 continue
-            m = _START.search(buf, pos)
-            if m is None:
+            if -1 != ubx < pos:
+                ubx = buf.find(b"\xb5\x62", pos)
+            dollar = buf.find(b"$", pos)
+            start = dollar if ubx < 0 or 0 <= dollar < ubx else ubx
+            if start < 0:
                 self._garbage(buf[pos:])
                 return n
-            start = m.start()
             if start > pos:
                 self._garbage(buf[pos:start])
             when = self._buf_t_ns if start < old_len else t_ns

@@ -21,7 +21,7 @@ The interpretation of an epoch (talkers, status, altitude, covariance, velocity,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import pynmea2
 
@@ -82,8 +82,7 @@ def with_checksum(body: str) -> str:
     """``$<body>*HH`` for a sentence body such as ``GPGGA,...`` (no CR/LF)."""
     return f"${body}*{nmea_checksum(body):02X}"
 
-@dataclass(frozen=True, slots=True)
-class _Sentence:
+class _Sentence(NamedTuple):
     talker: str
     kind: str
     data: list[str]
@@ -270,16 +269,21 @@ class GpsStreamDecoder:
 
     def feed(self, data: bytes, rx_t_ns: int) -> list[GpsFix]:
         lines = self.framer.feed(data, rx_t_ns)
+        if not lines:  # (each line reports the bytes' time itself)
+            self.interpreter.clock.bytes_at(rx_t_ns)
         out = self._framed(lines, rx_t_ns)
-        self.interpreter.clock.bytes_at(rx_t_ns)
-        return self._unique(out)
+        return self._unique(out) if out else out
 
     def _framed(self, lines: list[str], rx_t_ns: int) -> list[GpsFix]:
         out: list[GpsFix] = []
+        feed_line = self.interpreter.feed_line
         for line, start in zip(lines, self.framer.starts, strict=True):
-            out.extend(self._nmea(self.interpreter.feed_line(line, rx_t_ns, start), rx_t_ns))
-        for frame, start in self.framer.take_frames():
-            out.extend(self.ubx.feed_frame(frame, start))
+            fixes = feed_line(line, rx_t_ns, start)
+            if fixes:
+                out.extend(self._nmea(fixes, rx_t_ns))
+        if self.framer.frames:
+            for frame, start in self.framer.take_frames():
+                out.extend(self.ubx.feed_frame(frame, start))
         return out
 
     def _drop(self, fixes: list[GpsFix]) -> None:
