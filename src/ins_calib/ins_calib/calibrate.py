@@ -358,7 +358,7 @@ def _run_temperature(args: argparse.Namespace) -> int:
     if args.plot:
         from ins_calib.plots import plot_temperature
 
-        plot_temperature(rec, ticks, fit, Path(args.plot))
+        plot_temperature(fit, Path(args.plot))
         print(f"  plot: {args.plot}")
     if args.json:
         print(dump_json({

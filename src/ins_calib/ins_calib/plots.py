@@ -31,37 +31,47 @@ def _save(fig: Any, path: Path) -> None:
         raise CalibError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
-def plot_temperature(rec: Any, ticks: Array, fit: Any, path: Path) -> None:
-    """Per channel: 10 s means (ticks) against the board temperature with the fit, and the
-    residual after compensation over time (the paper's §6.5 figures)."""
+def plot_temperature(fit: Any, path: Path) -> None:
+    """Per channel (the paper's §6.5 figures): top, the static part of the zero offset (output
+    minus the fitted dT/dt term, 10 s means) against the averaged board temperature with the
+    fitted polynomial; bottom, over time, the dynamic part (output minus the static fit) with the
+    fitted dT/dt term, and the residual after compensation."""
     plt = _pyplot()
-    fig, axes = plt.subplots(2, 6, figsize=(18, 6), squeeze=False)
-    y_all = np.concatenate([rec.accel_b_m_s2, rec.rate_b_rad_s], axis=1)
-    step = max(1, round(10.0 * rec.rate_hz))
-    n10 = len(rec.t_s) // step * step
-    ym = y_all[:n10].reshape(-1, step, 6).mean(axis=1)
-    tm = rec.t_s[:n10].reshape(-1, step).mean(axis=1)
-    temp = np.interp(tm, rec.temp_t_s, rec.temp_c)
+    fig, axes = plt.subplots(2, 6, figsize=(18, 6.5), squeeze=False)
+    n10 = len(fit.t_s) // 10 * 10
+
+    def m10(a: Array) -> Array:
+        out: Array = a[:n10].reshape(-1, 10).mean(axis=1)
+        return out
+
+    t = m10(fit.t_s)
     for c, ch in enumerate(fit.channels):
-        y = ym[:, c] / ticks[c]
-        y = y - np.median(y)
+        y, x, d = fit.y_ticks[:, c], fit.t_mean_c[:, c], fit.dtdt_c_s[:, c]
+        p = np.polyval(np.asarray(ch.poly_ticks), x)
+        dyn = ch.dtdt_ticks * d
+        off = float(np.mean(y - p - dyn))
         ax = axes[0][c]
-        ax.plot(temp, y, ".", ms=2, label="10 s means")
-        tt = np.linspace(temp.min(), temp.max(), 50)
-        p = np.polyval(np.asarray(ch.poly_ticks), tt)
-        p_at = np.polyval(np.asarray(ch.poly_ticks), temp)
-        ax.plot(tt, p - np.median(p_at), "-", label=f"static fit (order {ch.order})")
+        ax.plot(m10(x), m10(y - dyn - off), ".", ms=2, label="output − dT/dt term")
+        order = np.argsort(x)
+        ax.plot(x[order], p[order], "-", label=f"polynomial (order {ch.order})")
         ax.set_title(ch.name)
-        ax.set_xlabel("board temperature, °C")
+        ax.set_xlabel("averaged board temperature, °C")
+        bx = axes[1][c]
+        bx.plot(t, m10(y - p - off), ".", ms=2, label="output − static fit")
+        if ch.dtdt_ticks:
+            bx.plot(t, m10(dyn), "-", lw=1, label="dT/dt term")
+        bx.plot(t, m10(y - p - dyn - off), ".", ms=2, label="residual")
+        bx.set_xlabel("time, s")
+        bx.text(0.02, 0.92, f"residual rms {ch.residual_rms_ticks:.2f} ticks",
+                transform=bx.transAxes, fontsize=8)
         if c == 0:
             ax.set_ylabel("zero offset, ticks")
             ax.legend(fontsize=7)
-        axes[1][c].set_xlabel("time, s")
-        axes[1][c].text(0.02, 0.9, f"residual rms {ch.residual_rms_ticks:.2f} ticks",
-                        transform=axes[1][c].transAxes, fontsize=8)
-        axes[1][c].plot(tm, y - (p_at - np.median(p_at)), ".", ms=2)
-        if c == 0:
-            axes[1][c].set_ylabel("minus static fit, ticks (dT/dt part)")
+            bx.set_ylabel("ticks (10 s means)")
+        if c == 3:
+            bx.legend(fontsize=7)
+    fig.suptitle(f"temperature fit, board {fit.temp_range_c[0]:.1f} … {fit.temp_range_c[1]:.1f} "
+                 "°C")
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -78,6 +78,11 @@ class TemperatureFit:
     duration_s: float
     dtdt_tau_s: float
     dtdt_smooth_s: float
+    # what was fitted, per 1 s bin (for plots): time, output (ticks), T̄ (°C), Ṫ (°C/s), (n, 6)
+    t_s: Array = field(default_factory=lambda: np.empty(0))
+    y_ticks: Array = field(default_factory=lambda: np.empty((0, 6)))
+    t_mean_c: Array = field(default_factory=lambda: np.empty((0, 6)))
+    dtdt_c_s: Array = field(default_factory=lambda: np.empty((0, 6)))
 
 
 def channel_tick_sizes(board_text: str) -> Array:
@@ -205,11 +210,17 @@ def fit_temperature(
     smooth = min(smooths, key=dyn_cv) if dyn and len(smooths) > 1 else smooths[0]
     means, dts = feats[smooth]
     fits: list[ChannelFit] = []
+    y_t = np.empty((len(ym), 6))
+    x_t = np.empty((len(ym), 6))
+    d_t = np.zeros((len(ym), 6))
     for c, name in enumerate(CHANNELS):
         k = float(tick_si[c])
         y = ym[:, c] / k
         x = means[windows_s[c]]
         d = dts[dtdt_taus_s[c]] if name in dtdt_channels else None
+        y_t[:, c], x_t[:, c] = y, x
+        if d is not None:
+            d_t[:, c] = d
         order, cv = _choose_order(x, d, y, max_order, folds)
         A = _design(x, d, order)
         coef, *_ = np.linalg.lstsq(A, y, rcond=None)
@@ -224,7 +235,7 @@ def fit_temperature(
             float(np.sqrt(np.mean(res**2))), float(np.abs(res).max()), float(np.ptp(y10)),
         ))
     return TemperatureFit(tuple(fits), (float(rec.temp_c.min()), float(rec.temp_c.max())),
-                          rec.duration_s, dtdt_tau_default_s, smooth)
+                          rec.duration_s, dtdt_tau_default_s, smooth, t_eval, y_t, x_t, d_t)
 
 
 def _num(v: float) -> str:
