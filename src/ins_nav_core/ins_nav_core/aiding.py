@@ -90,7 +90,7 @@ class AidingConfig:
     heading_min_speed_m_s: float = 3.0
     datum: tuple[float, ...] = ()
     nhc: bool = False
-    nhc_sigma_m_s: float = 0.1
+    nhc_sigma_m_s: float = 0.3
     nhc_min_speed_m_s: float = 1.0
 
     @property

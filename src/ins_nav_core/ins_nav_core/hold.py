@@ -46,11 +46,15 @@ class TemperatureHold:
         self._last_temp_ns = now_ns
 
     def add_imu(self, t_ns: NDArray[np.int64], imu: NDArray[np.float64],
-                tag: NDArray[np.int64], now_ns: int) -> None:
+                tag: NDArray[np.int64], now_ns: int | NDArray[np.int64]) -> None:
+        """Samples that arrived at ``now_ns`` (one time, or one per sample: ``ins replay``
+        passes the log times, the node's arrival clock as recorded)."""
         self._t.append(np.asarray(t_ns, dtype=np.int64))
         self._imu.append(np.asarray(imu, dtype=np.float64).reshape(-1, 6))
         self._tag.append(np.asarray(tag, dtype=np.int64))
-        self._arr.append(np.full(len(t_ns), now_ns, dtype=np.int64))
+        arr = np.asarray(now_ns, dtype=np.int64)
+        self._arr.append(np.full(len(t_ns), int(arr), dtype=np.int64) if arr.ndim == 0
+                         else arr.copy())
 
     def release(self, now_ns: int) -> list[tuple[NDArray[np.int64], NavBlock]]:
         """Process every sample that may go now; returns (tags, solutions) per processed run."""

@@ -209,7 +209,7 @@ class NavConfig:
                 heading_min_speed_m_s=float(p.get("heading_min_speed_m_s", 3.0)),
                 datum=tuple(datum) if p.get("use_datum", False) else (),
                 nhc=bool(p.get("nhc", False)),
-                nhc_sigma_m_s=float(p.get("nhc_sigma_m_s", 0.1)),
+                nhc_sigma_m_s=float(p.get("nhc_sigma_m_s", 0.3)),
                 nhc_min_speed_m_s=float(p.get("nhc_min_speed_m_s", 1.0)),
             ),
         )

@@ -43,7 +43,9 @@ from ins_common.errors import ConfigError, InsError
 from ins_common.params import validate_value
 from ins_nav_core import cdr
 from ins_nav_core.core import NavCore
-from ins_nav_core.gps_msgs import FusedFixes, fix_from_msg, to_navsatfix, velocity_from_msg
+from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
+from ins_nav_core.hold import TemperatureHold
+from ins_nav_core.outputs import OutputStage
 from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 
 __all__ = ["add_arguments", "load_params", "run"]
@@ -65,30 +67,36 @@ BATCH = 8192  # messages decoded, navigated and encoded together
 _OUT_ORDER = ["/ins/odom", "/imu/data", "/ins/attitude"]  # per sample, as the node publishes
 
 
-class _Replayer:
-    """One batch of input messages → the core → the three outputs in the bag."""
+_IMU, _TEMP, _GPS = 0, 1, 2
+_FOREVER = 2**62
 
-    def __init__(self, core: NavCore, bag: BagWriter, imu_topic: str, every: int,
-                 fix_rate_hz: float = 10.0) -> None:
+
+class _Replayer:
+    """The bag's messages, in log-time order, through what the live node does with them.
+
+    The log time is the arrival clock: IMU samples and temperatures go into the node's
+    :class:`ins_nav_core.hold.TemperatureHold` (a sample waits at most
+    ``temperature_sync_wait_s`` of log time for the temperature of its stamp), GPS messages go
+    to the core where they were received, and the solutions go out through the node's
+    :class:`ins_nav_core.outputs.OutputStage`, written with the log time of their input sample.
+    Each batch is decoded at once (:mod:`ins_nav_core.cdr`, rclpy as the fallback)."""
+
+    def __init__(self, core: NavCore, bag: BagWriter, imu_topic: str, params: dict[str, Any]
+                 ) -> None:
         self.core = core
         self.bag = bag
         self.imu_topic = imu_topic
-        self.every = every
-        self.k = 0  # solutions so far (publish_every)
-        self.imu_frame = "imu_link"  # the last non-empty input frame id
-        self.enc = cdr.Encoder(ODOM_FRAME, BASE_FRAME)
-        # IMU samples held for the temperature of their stamp (see process), with their epoch
-        self.h_t = np.zeros(0, dtype=np.int64)
-        self.h_imu = np.zeros((0, 6))
-        self.h_lt = np.zeros(0, dtype=np.int64)
-        self.h_fr: list[str] = []
-        self.h_ep = np.zeros(0, dtype=np.int64)
-        self.prev_imu = -(2**62)
-        self.prev_temp = -(2**62)
-        self.imu_epoch = 0
-        self.temp_epoch = 0
+        self.hold = TemperatureHold(core, float(params["temperature_sync_wait_s"]))
+        self.out = OutputStage(ODOM_FRAME, BASE_FRAME, int(params["publish_every"]),
+                               float(params["fix_rate_hz"]))
+        self.frame_names: list[str] = []
+        self.frame_ids: dict[str, int] = {}
+        # per input sample (tag = its number): log time and frame id, kept while it may be held
+        self.base = 0
+        self.lt: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
+        self.fr: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
+        self.written = 0
         self.gps_count = 0
-        self.fixes = FusedFixes(fix_rate_hz)
         self.gps_frame = "gps"
         self.gps_bad = 0
         self.last_gps_error = ""
@@ -122,17 +130,81 @@ class _Replayer:
                 np.array([float(m.temperature) for m in msgs], dtype=np.float64))
 
     def process(self, batch: list[BagMessage], final: bool = False) -> int:
-        """One batch in log-time order: the GPS messages are handed to the core where they
-        were received, between the IMU and temperature runs before and after them (as the
-        live node gets them); returns the number of solutions written."""
+        """Navigate and write one batch (in log-time order); returns the solutions written."""
+        if not batch:
+            return self._release(_FOREVER) if final else 0
+        kinds = np.array([_IMU if m.topic == self.imu_topic else
+                          _GPS if m.topic in FIX_TOPICS or m.topic in VEL_TOPICS else _TEMP
+                          for m in batch], dtype=np.int8)
+        lt = np.array([m.log_time_ns for m in batch], dtype=np.int64)
+        imu_pos = np.flatnonzero(kinds == _IMU)
+        dimu = self._decode_imu([batch[i].data for i in imu_pos.tolist()])
+        temp = self._decode_temperature([batch[i].data
+                                         for i in np.flatnonzero(kinds == _TEMP).tolist()])
+        first_tag = self._remember(lt[imu_pos], dimu)
         n = 0
-        start = 0
-        for k, m in enumerate(batch):
-            if m.topic in FIX_TOPICS or m.topic in VEL_TOPICS:
-                n += self._process(batch[start:k])
-                self._gps(m)
-                start = k + 1
-        return n + self._process(batch[start:], final)
+        k, i_imu, i_temp = 0, 0, 0
+        change = np.flatnonzero(np.diff(kinds)) + 1
+        for start, end in zip([0, *change.tolist()], [*change.tolist(), len(batch)],
+                              strict=True):
+            kind = int(kinds[start])
+            if kind == _IMU:
+                c = end - start
+                sl = slice(i_imu, i_imu + c)
+                tags = np.arange(first_tag + i_imu, first_tag + i_imu + c, dtype=np.int64)
+                self.hold.add_imu(dimu.t_ns[sl], dimu.imu.reshape(-1, 6)[sl], tags, lt[start:end])
+                i_imu += c
+                n += self._release(int(lt[end - 1]))
+                continue
+            for k in range(start, end):
+                if kind == _TEMP:
+                    self.hold.add_temperature(int(temp.t_ns[i_temp]), float(temp.temp_c[i_temp]),
+                                              int(lt[k]))
+                    i_temp += 1
+                    n += self._release(int(lt[k]))
+                else:
+                    self._gps(batch[k])
+        if final:
+            n += self._release(_FOREVER)
+        return n
+
+    def _remember(self, lt: NDArray[np.int64], dimu: cdr.DecodedImu) -> int:
+        """Keep log time and frame of the batch's IMU samples; returns the first one's tag."""
+        ids = []
+        for name in dimu.frames:
+            if name not in self.frame_ids:
+                self.frame_ids[name] = len(self.frame_names)
+                self.frame_names.append(name)
+            ids.append(self.frame_ids[name])
+        fr = (np.asarray(ids, dtype=np.int64)[dimu.frame] if ids
+              else np.zeros(len(lt), dtype=np.int64))
+        first = self.base + len(self.lt)
+        held = self.hold.held
+        keep = min(held, len(self.lt))  # held samples are the newest ones
+        self.base = first - keep
+        self.lt = np.concatenate([self.lt[len(self.lt) - keep:], lt])
+        self.fr = np.concatenate([self.fr[len(self.fr) - keep:], fr])
+        return first
+
+    def _release(self, now_ns: int) -> int:
+        m = 0
+        for tags, blk in self.hold.release(now_ns):
+            rows = tags - self.base
+            enc = self.out.encode(blk, [self.frame_names[f] for f in self.fr[rows].tolist()])
+            c = len(enc.odom)
+            if c:
+                lt = self.lt[rows[enc.index]]
+                datas: list[bytes] = [b""] * (3 * c)
+                datas[0::3], datas[1::3], datas[2::3] = enc.odom, enc.imu, enc.attitude
+                self.bag.write_many(_OUT_ORDER * c, datas, np.repeat(lt, 3))
+                m += c
+            gps = self.out.gps_messages(blk, enc.index, self.core.aiding.datum, self.gps_frame)
+            if gps:
+                self.bag.write_many(["/" + topic for topic, _, _ in gps],
+                                    [serialize_message(msg) for _, _, msg in gps],
+                                    np.array([self.lt[rows[r]] for _, r, _ in gps],
+                                             dtype=np.int64))
+        return m
 
     def _gps(self, m: BagMessage) -> None:
         self.gps_count += 1
@@ -147,148 +219,6 @@ class _Replayer:
         except Exception as exc:  # a corrupt message is counted, never fatal
             self.gps_bad += 1
             self.last_gps_error = f"{m.topic}: {exc}"
-
-    def _process(self, batch: list[BagMessage], final: bool = False) -> int:
-        """Navigate and write IMU/temperature messages; returns the number of solutions.
-
-        Temperatures apply by stamp (the core's queue): before the IMU samples of an epoch (the
-        stretch between two backward jumps) the core is handed every temperature of that epoch
-        in the batch, and IMU samples at the end of the batch whose stamps are beyond the newest
-        temperature stamp wait for the next batch (unless the temperature stream stopped for
-        ``temperature_timeout_s``, or ``final``) — the live node's hold, looking ahead in the bag.
-        """
-        if not batch:
-            return 0
-        is_imu = [m.topic == self.imu_topic for m in batch]
-        imu_pos = [i for i, f in enumerate(is_imu) if f]
-        temp_pos = [i for i, f in enumerate(is_imu) if not f]
-        dimu = self._decode_imu([batch[i].data for i in imu_pos])
-        temp = self._decode_temperature([batch[i].data for i in temp_pos])
-        names = dimu.frames
-        t_all = np.concatenate([self.h_t, dimu.t_ns])
-        imu_all = np.concatenate([self.h_imu, dimu.imu.reshape(-1, 6)])
-        lt_all = np.concatenate([self.h_lt, np.array([batch[i].log_time_ns for i in imu_pos],
-                                                     dtype=np.int64)])
-        fr_all = self.h_fr + [names[f] for f in dimu.frame.tolist()]
-        core = self.core
-        # epochs, counted over the whole run (a jump may fall on a batch boundary)
-        nh = len(self.h_t)
-        prev = np.concatenate([[self.prev_imu], t_all[:-1]]) if len(t_all) else t_all
-        jump = (t_all < prev) if len(t_all) else np.zeros(0, dtype=np.bool_)
-        jump[:nh] = False  # held samples were counted already
-        imu_ep = self.imu_epoch + np.cumsum(jump) if len(t_all) else np.zeros(0, np.int64)
-        if nh:
-            imu_ep[:nh] = self.h_ep
-        tp = np.concatenate([[self.prev_temp], temp.t_ns[:-1]]) if len(temp.t_ns) else temp.t_ns
-        temp_ep = self.temp_epoch + np.cumsum(temp.t_ns < tp) if len(temp.t_ns) else \
-            np.zeros(0, np.int64)
-        if len(t_all):
-            self.prev_imu = int(t_all[-1])
-            self.imu_epoch = int(imu_ep[-1])
-        if len(temp.t_ns):
-            self.prev_temp = int(temp.t_ns[-1])
-            self.temp_epoch = int(temp_ep[-1])
-        n_all = len(t_all)
-        valid = np.zeros(n_all, dtype=np.bool_)
-        outs: list[NDArray[np.float64]] = []
-        covs: list[NDArray[np.float64]] = []
-        tk = 0  # next temperature
-        i = 0
-        hold_from = n_all
-        while i < n_all:
-            e = int(imu_ep[i])
-            j = i + int(np.searchsorted(imu_ep[i:], e, side="right"))
-            while tk < len(temp_ep) and temp_ep[tk] <= e:
-                core.add_temperature(int(temp.t_ns[tk]), float(temp.temp_c[tk]))
-                tk += 1
-            stop = j
-            newest = core.temperature_newest_ns
-            if j == n_all and not final and core.comp_model is not None and newest is not None:
-                r = i + core.temperature_ready_count(t_all[i:j])
-                if r < j and (int(t_all[r]) - newest) * 1e-9 <= core.config.temperature_timeout_s:
-                    stop = hold_from = r
-            if stop > i:
-                blk = core.add_imu_block(t_all[i:stop], imu_all[i:stop])
-                valid[i:stop] = blk.valid
-                outs.append(blk.out[blk.valid])
-                covs.append(blk.cov[blk.valid])
-            i = j
-        while tk < len(temp_ep):
-            core.add_temperature(int(temp.t_ns[tk]), float(temp.temp_c[tk]))
-            tk += 1
-        self.h_t, self.h_imu = t_all[hold_from:], imu_all[hold_from:]
-        self.h_lt, self.h_fr = lt_all[hold_from:], fr_all[hold_from:]
-        self.h_ep = imu_ep[hold_from:]
-        t_done, lt_done, fr_done = t_all[:hold_from], lt_all[:hold_from], fr_all[:hold_from]
-        valid = valid[:hold_from]
-        # imu/data carries the last non-empty input frame id at each sample.
-        frame = self.imu_frame
-        if "" not in fr_done:
-            frame_at = fr_done
-            frame = fr_done[-1] if fr_done else frame
-        else:
-            frame_at = []
-            for f in fr_done:
-                if f:
-                    frame = f
-                frame_at.append(frame)
-        self.imu_frame = frame
-        n = int(valid.sum())
-        if n == 0:
-            return 0
-        out = np.concatenate(outs)
-        cov = np.concatenate(covs)
-        t = t_done[valid]
-        lt = lt_done[valid]
-        frames = list(itertools.compress(frame_at, valid.tolist()))
-        ks = self.k + np.arange(1, n + 1)
-        self.k += n
-        keep = ks % self.every == 0
-        if not keep.all():
-            out, cov, t = out[keep], cov[keep], t[keep]
-            lt = lt[keep]
-            frames = list(itertools.compress(frames, keep.tolist()))
-        odom = self.enc.odometry(t, out, cov)
-        att = self.enc.attitude(t, out)
-        names_out = set(frames)
-        if len(names_out) == 1:
-            imu_out = self.enc.imu(t, out, cov, frames[0])
-        else:
-            imu_out = [b""] * len(t)
-            fr = np.array(frames, dtype=object)
-            for f in names_out:
-                sel = np.flatnonzero(fr == f)
-                for i, b in zip(sel.tolist(), self.enc.imu(t[sel], out[sel], cov[sel], f),
-                                strict=True):
-                    imu_out[i] = b
-        # one batch in the order the node publishes: odom, imu/data, attitude per sample
-        m = len(t)
-        datas: list[bytes] = [b""] * (3 * m)
-        datas[0::3], datas[1::3], datas[2::3] = odom, imu_out, att
-        times = np.repeat(lt, 3)
-        self.bag.write_many(_OUT_ORDER * m, datas, times)
-        self._write_fixes(t, out, cov, lt)
-        return m
-
-    def _write_fixes(self, t: NDArray[np.int64], out: NDArray[np.float64],
-                     cov: NDArray[np.float64], lt: NDArray[np.int64]) -> None:
-        """ins/datum when it is set and ins/fix at fix_rate_hz, as the node publishes them."""
-        datum = self.core.aiding.datum
-        topics: list[str] = []
-        datas: list[bytes] = []
-        times: list[int] = []
-        if self.fixes.new_datum(datum):
-            assert datum is not None
-            topics.append("/ins/datum")
-            datas.append(serialize_message(to_navsatfix(int(t[-1]), datum, [0.0] * 9,
-                                                        self.gps_frame)))
-            times.append(int(lt[-1]))
-        for i, ts, llh, c in self.fixes.rows(t, out, cov, datum):
-            topics.append("/ins/fix")
-            datas.append(serialize_message(to_navsatfix(ts, llh, c, BASE_FRAME)))
-            times.append(int(lt[i]))
-        if topics:
-            self.bag.write_many(topics, datas, np.asarray(times, dtype=np.int64))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -334,7 +264,6 @@ def load_params(params_file: str | None, sets: list[str]) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     params = load_params(args.params, list(args.set))
     core = build_core(params)
-    every = int(params["publish_every"])
     src = Path(args.input)
     out_path = Path(args.output)
     if src.resolve() == out_path.resolve():
@@ -365,7 +294,7 @@ def run(args: argparse.Namespace) -> int:
                 from tqdm import tqdm
 
                 bar = tqdm(total=total, unit="msg", file=sys.stderr, mininterval=0.5)
-            rp = _Replayer(core, bag, imu_topic, every, float(params["fix_rate_hz"]))
+            rp = _Replayer(core, bag, imu_topic, params)
             stream = reader.messages(topics)
             batch: list[BagMessage] = list(itertools.islice(stream, BATCH))
             while len(batch) >= BATCH:

@@ -45,8 +45,9 @@ from ins_common.ros.runner import run_node
 from ins_common.ros.stamps import ns_to_stamp, stamp_to_ns
 from ins_nav_core import cdr
 from ins_nav_core.core import NavBlock, NavOutput, NavPhase
-from ins_nav_core.gps_msgs import FusedFixes, fix_from_msg, to_navsatfix, velocity_from_msg
+from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
+from ins_nav_core.outputs import OutputStage
 from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 from ins_nav_core.step import warm_up
 
@@ -106,14 +107,11 @@ class StrapdownNode(Node):
         p = self.params
         self.core = build_core(p)
         self._lock = threading.Lock()
-        self._publish_every = int(p["publish_every"])
         self._data_timeout_s = float(p["data_timeout_s"])
-        self._n_out = 0
         self._last_sample_wall = 0.0
-        self._imu_frame = "imu_link"
-        self._base_frame = BASE_FRAME
         self._gps_frame = "gps"
-        self._enc = cdr.Encoder(ODOM_FRAME, BASE_FRAME)
+        self._out = OutputStage(ODOM_FRAME, BASE_FRAME, int(p["publish_every"]),
+                                float(p["fix_rate_hz"]))
         self._hold = TemperatureHold(self.core, float(p["temperature_sync_wait_s"]))
         self._frames: dict[str, int] = {}
         self._frame_names: list[str] = []
@@ -128,7 +126,6 @@ class StrapdownNode(Node):
         self.pub_att = self.create_publisher(Vector3Stamped, "ins/attitude", reliable(depth))
         self.pub_fix = self.create_publisher(NavSatFix, "ins/fix", reliable(100))
         self.pub_datum = self.create_publisher(NavSatFix, "ins/datum", latched())
-        self._fixes = FusedFixes(float(p["fix_rate_hz"]))
         self._fix_sub = self.create_subscription(NavSatFix, "gps/fix", self._on_gps_fix,
                                                  reliable(50), callback_group=data_group)
         self._vel_sub = self.create_subscription(TwistWithCovarianceStamped, "gps/vel",
@@ -235,50 +232,15 @@ class StrapdownNode(Node):
             self._publish(tags, blk)
 
     def _publish(self, tags: np.ndarray, blk: NavBlock) -> None:
-        frame = self._imu_frame
         names = self._frame_names
-        frame_at: list[str] = []
-        for f in tags.tolist():
-            if names[f]:
-                frame = names[f]
-            frame_at.append(frame)
-        self._imu_frame = frame
-        idx = np.flatnonzero(blk.valid)
-        if len(idx) == 0:
-            return
-        if self._publish_every > 1:
-            ks = self._n_out + np.arange(1, len(idx) + 1)
-            self._n_out += len(idx)
-            idx = idx[ks % self._publish_every == 0]
-            if len(idx) == 0:
-                return
-        else:
-            self._n_out += len(idx)
-        t, out, cov = blk.t_ns[idx], blk.out[idx], blk.cov[idx]
-        odom = self._enc.odometry(t, out, cov)
-        att = self._enc.attitude(t, out)
-        fr = [frame_at[i] for i in idx.tolist()]
-        if all(f == fr[0] for f in fr):
-            imu = self._enc.imu(t, out, cov, fr[0])
-        else:
-            imu = [self._enc.imu(t[i:i + 1], out[i:i + 1], cov[i:i + 1], fr[i])[0]
-                   for i in range(len(fr))]
-        for i in range(len(odom)):
-            self.pub_odom.publish(odom[i])
-            self.pub_imu.publish(imu[i])
-            self.pub_att.publish(att[i])
-        self._publish_fix(blk, idx)
-
-    def _publish_fix(self, blk: NavBlock, idx: np.ndarray) -> None:
-        """ins/fix at fix_rate_hz (of IMU stamps) and ins/datum whenever the datum is set."""
-        datum = self.core.aiding.datum
-        if self._fixes.new_datum(datum):
-            assert datum is not None
-            self.pub_datum.publish(to_navsatfix(int(blk.t_ns[idx[-1]]), datum, [0.0] * 9,
-                                                self._gps_frame))
-        for _, t, llh, cov in self._fixes.rows(blk.t_ns[idx], blk.out[idx], blk.cov[idx],
-                                                 datum):
-            self.pub_fix.publish(to_navsatfix(t, llh, cov, self._base_frame))
+        enc = self._out.encode(blk, [names[f] for f in tags.tolist()])
+        for i in range(len(enc.odom)):
+            self.pub_odom.publish(enc.odom[i])
+            self.pub_imu.publish(enc.imu[i])
+            self.pub_att.publish(enc.attitude[i])
+        for topic, _, msg in self._out.gps_messages(blk, enc.index, self.core.aiding.datum,
+                                                    self._gps_frame):
+            (self.pub_datum if topic == "ins/datum" else self.pub_fix).publish(msg)
 
     def _on_gps_fix(self, msg: NavSatFix) -> None:
         self._gps_frame = msg.header.frame_id or self._gps_frame

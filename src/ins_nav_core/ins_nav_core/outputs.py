@@ -1,0 +1,103 @@
+"""From solutions to output messages, the same for ``strapdown_node`` and ``ins replay`` (pure).
+
+:class:`OutputStage` takes the :class:`ins_nav_core.core.NavBlock` of each processed run with
+the input frame id of every sample and gives the CDR bytes of ``ins/odom``, ``imu/data`` and
+``ins/attitude`` for the solutions to send (every ``publish_every``-th one; ``imu/data`` carries
+the last non-empty input frame id), and the ``ins/fix`` / ``ins/datum`` messages
+(:class:`ins_nav_core.gps_msgs.FusedFixes`). The node publishes them, the replay writes them
+with the input samples' log times: one implementation of what goes out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ins_nav_core import cdr
+from ins_nav_core.core import NavBlock
+from ins_nav_core.gps_msgs import FusedFixes, to_navsatfix
+
+__all__ = ["Encoded", "OutputStage"]
+
+
+@dataclass(frozen=True, slots=True)
+class Encoded:
+    """The messages of one run: ``index`` into the run's samples, three CDR lists."""
+
+    index: NDArray[np.intp]
+    odom: list[bytes]
+    imu: list[bytes]
+    attitude: list[bytes]
+
+
+class OutputStage:
+    def __init__(self, odom_frame: str, base_frame: str, publish_every: int,
+                 fix_rate_hz: float) -> None:
+        self.enc = cdr.Encoder(odom_frame, base_frame)
+        self.base_frame = base_frame
+        self.every = publish_every
+        self.count = 0  # solutions so far (publish_every counts over the whole run)
+        self.imu_frame = "imu_link"  # the last non-empty input frame id
+        self.fixes = FusedFixes(fix_rate_hz)
+
+    def frames_at(self, names: list[str]) -> list[str]:
+        """The frame id ``imu/data`` carries at each sample (empty ids keep the last one)."""
+        frame = self.imu_frame
+        if "" not in names:
+            self.imu_frame = names[-1] if names else frame
+            return names
+        out = []
+        for f in names:
+            if f:
+                frame = f
+            out.append(frame)
+        self.imu_frame = frame
+        return out
+
+    def encode(self, blk: NavBlock, frame_names: list[str]) -> Encoded:
+        """Messages for the valid solutions of ``blk`` that are sent (publish_every)."""
+        frames = self.frames_at(frame_names)
+        idx = np.flatnonzero(blk.valid)
+        if len(idx) and self.every > 1:
+            ks = self.count + np.arange(1, len(idx) + 1)
+            self.count += len(idx)
+            idx = idx[ks % self.every == 0]
+        else:
+            self.count += len(idx)
+        if len(idx) == 0:
+            return Encoded(idx, [], [], [])
+        t, out, cov = blk.t_ns[idx], blk.out[idx], blk.cov[idx]
+        fr = [frames[i] for i in idx.tolist()]
+        names = set(fr)
+        if len(names) == 1:
+            imu = self.enc.imu(t, out, cov, fr[0])
+        else:
+            imu = [b""] * len(fr)
+            arr = np.array(fr, dtype=object)
+            for f in names:
+                sel = np.flatnonzero(arr == f)
+                for i, b in zip(sel.tolist(), self.enc.imu(t[sel], out[sel], cov[sel], f),
+                                strict=True):
+                    imu[i] = b
+        return Encoded(idx, self.enc.odometry(t, out, cov), imu, self.enc.attitude(t, out))
+
+    def gps_messages(self, blk: NavBlock, index: NDArray[np.intp],
+                     datum: tuple[float, float, float] | None, gps_frame: str
+                     ) -> list[tuple[str, int, Any]]:
+        """(topic, row of ``blk``, NavSatFix) of ``ins/datum`` (when set or changed) and
+        ``ins/fix`` (at fix_rate_hz) among the sent solutions ``index``."""
+        if len(index) == 0:
+            return []
+        res: list[tuple[str, int, Any]] = []
+        if self.fixes.new_datum(datum):
+            assert datum is not None
+            last = int(index[-1])
+            res.append(("ins/datum", last, to_navsatfix(int(blk.t_ns[last]), datum, [0.0] * 9,
+                                                        gps_frame)))
+        for k, t, llh, cov in self.fixes.rows(blk.t_ns[index], blk.out[index], blk.cov[index],
+                                              datum):
+            res.append(("ins/fix", int(index[k]), to_navsatfix(t, llh, cov, self.base_frame)))
+        return res
