@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from calibdata import BOARD_YAML, G, accel_truth, last_json, no_bias_wander, run_ins
-from ins_calib.accel import fit_accel, lower_triangular_equivalent
+from ins_calib.accel import fit_accel, lower_triangular_equivalent, non_orthogonality_deg
 from ins_calib.errors import CalibError
 from ins_calib.rest import find_rest, group_orientations
 from ins_calib.simbag import SimRecording, encode_temperature, simulate, to_recording, write_bag
@@ -88,6 +88,12 @@ def test_command_prints_poses_writes_yaml_and_json(tmp_path: Path, tumble: SimRe
     K = np.array(res["cross_axis"]) + np.diag(res["scale_factor"])
     _check(K, np.array(res["bias_m_s2"]), tumble)
     assert out.count("\n") > 15  # a line per pose, the table
+    # the convention-free part agrees with the truth's (whatever the reference axes)
+    K_true, _ = accel_truth(tumble)
+    want = non_orthogonality_deg(K_true)
+    for k, v in res["non_orthogonality_deg"].items():
+        assert abs(v - want[k]) < 0.1, (k, v, want[k])
+    assert max(abs(v) for v in want.values()) > 0.2
     saved = yaml.safe_load(out_yaml.read_text())
     assert saved["bias_m_s2"] == res["bias_m_s2"]
 

@@ -15,6 +15,8 @@ reference x axis is the x accelerometer's sensitive axis, y lies in the plane of
 sensitive axes — i.e. ``cross_axis[i][j]`` (i > j) is the sensitivity of sensor i to the
 reference axis j (dimensionless, ≈ the misalignment angle in rad). The full model needs at
 least 9 distinct orientations; with 6 to 8 only bias and scale (K diagonal) are fitted.
+:func:`non_orthogonality_deg` gives the convention-free part: the angles by which the sensitive
+axes (rows of K) miss being orthogonal.
 Solved with ``scipy.optimize.least_squares`` from A = I, b = 0.
 """
 
@@ -65,6 +67,17 @@ class AccelCalibration:
         """Calibrated specific force A·(f_meas − b) of (N, 3) samples."""
         out: Array = (np.asarray(f_meas) - self.bias_m_s2) @ np.linalg.inv(self.K).T
         return out
+
+
+def non_orthogonality_deg(K: Array) -> dict[str, float]:
+    """90° minus the angle between the sensitive axes of sensors i and j (rows of K): the part
+    of the cross-axis terms that does not depend on the choice of reference axes."""
+    rows = np.asarray(K, dtype=np.float64)
+    out: dict[str, float] = {}
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        c = float(rows[i] @ rows[j] / (np.linalg.norm(rows[i]) * np.linalg.norm(rows[j])))
+        out["xyz"[i] + "xyz"[j]] = 90.0 - float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    return out
 
 
 def lower_triangular_equivalent(K: Array) -> Array:

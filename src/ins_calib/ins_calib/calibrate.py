@@ -202,7 +202,7 @@ def _gravity(rec: Recording | None, given: float | None) -> float:
 
 
 def _run_accel(args: argparse.Namespace) -> int:
-    from ins_calib.accel import fit_accel
+    from ins_calib.accel import fit_accel, non_orthogonality_deg
 
     rec: Recording | None = None
     if args.live:
@@ -238,12 +238,19 @@ def _run_accel(args: argparse.Namespace) -> int:
         print(f"  {ax}     {cal.bias_m_s2[i]:+.4f}     {cal.scale_factor[i]:.5f}        {cross}"
               .rstrip())
     raw_rms = float(np.sqrt(np.mean(cal.raw_residuals_m_s2**2)))
+    nonorth = non_orthogonality_deg(cal.K)
+    if cal.model == "full":
+        print("  non-orthogonality of the sensitive axes: " + ", ".join(
+            f"{k} {v:+.3f}°" for k, v in nonorth.items()))
     print(f"  residual |f|−g: rms {cal.residual_rms_m_s2:.4f} m/s² (before: {raw_rms:.4f})")
     result = {
         "bias_m_s2": cal.bias_m_s2, "scale_factor": cal.scale_factor,
         "cross_axis": cal.cross_axis, "residual_rms_m_s2": cal.residual_rms_m_s2,
         "orientations": len(ori), "model": cal.model, "gravity_m_s2": g,
         "residuals_m_s2": cal.residuals_m_s2,
+        "cross_axis_convention": "f_meas = K·f + b, K lower triangular: the reference x axis "
+                                 "is the x sensor's, y lies in the x-y sensor plane",
+        "non_orthogonality_deg": nonorth if cal.model == "full" else None,
     }
     if args.output:
         write_yaml(args.output, result, "Accelerometer calibration (ins calibrate accel) of "
@@ -258,6 +265,7 @@ def _run_accel(args: argparse.Namespace) -> int:
 
 
 def _run_gyro(args: argparse.Namespace) -> int:
+    from ins_calib.accel import non_orthogonality_deg
     from ins_calib.gyro import fit_gyro
 
     rates: list[float] | None = None
@@ -300,6 +308,8 @@ def _run_gyro(args: argparse.Namespace) -> int:
         "bias_rad_s": cal.bias_rad_s, "bias_deg_s": np.degrees(cal.bias_rad_s),
         "scale_factor": cal.scale_factor, "cross_axis": cal.cross_axis, "method": cal.method,
         "rotations": len(cal.rotations), "rests": len(rests),
+        "non_orthogonality_deg": non_orthogonality_deg(cal.K) if np.isfinite(cal.K).all()
+        else None,
     }
     if args.output:
         write_yaml(args.output, result, f"Gyro calibration (ins calibrate gyro) of {args.bag}."
