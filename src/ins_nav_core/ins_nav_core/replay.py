@@ -74,12 +74,14 @@ _FOREVER = 2**62
 class _Replayer:
     """The bag's messages, in log-time order, through what the live node does with them.
 
-    The log time is the arrival clock: IMU samples and temperatures go into the node's
-    :class:`ins_nav_core.hold.TemperatureHold` (a sample waits at most
-    ``temperature_sync_wait_s`` of log time for the temperature of its stamp), GPS messages go
-    to the core where they were received, and the solutions go out through the node's
-    :class:`ins_nav_core.outputs.OutputStage`, written with the log time of their input sample.
-    Each batch is decoded at once (:mod:`ins_nav_core.cdr`, rclpy as the fallback)."""
+    IMU samples and temperatures go into the node's :class:`ins_nav_core.hold.TemperatureHold`
+    with the log time as the arrival clock and are released before each GPS message (which the
+    core gets where it was received) and at the end of each batch: the bag's temperatures are
+    there when their samples are navigated (the node waits ``temperature_sync_wait_s`` for
+    them), samples beyond the newest temperature wait for the next batch. The solutions go out
+    through the node's :class:`ins_nav_core.outputs.OutputStage`, written with the log time of
+    their input sample. Each batch is decoded at once (:mod:`ins_nav_core.cdr`, rclpy as the
+    fallback)."""
 
     def __init__(self, core: NavCore, bag: BagWriter, imu_topic: str, params: dict[str, Any]
                  ) -> None:
@@ -143,7 +145,7 @@ class _Replayer:
                                          for i in np.flatnonzero(kinds == _TEMP).tolist()])
         first_tag = self._remember(lt[imu_pos], dimu)
         n = 0
-        k, i_imu, i_temp = 0, 0, 0
+        i_imu, i_temp = 0, 0
         change = np.flatnonzero(np.diff(kinds)) + 1
         for start, end in zip([0, *change.tolist()], [*change.tolist(), len(batch)],
                               strict=True):
@@ -154,19 +156,16 @@ class _Replayer:
                 tags = np.arange(first_tag + i_imu, first_tag + i_imu + c, dtype=np.int64)
                 self.hold.add_imu(dimu.t_ns[sl], dimu.imu.reshape(-1, 6)[sl], tags, lt[start:end])
                 i_imu += c
-                n += self._release(int(lt[end - 1]))
                 continue
             for k in range(start, end):
                 if kind == _TEMP:
                     self.hold.add_temperature(int(temp.t_ns[i_temp]), float(temp.temp_c[i_temp]),
                                               int(lt[k]))
                     i_temp += 1
-                    n += self._release(int(lt[k]))
                 else:
+                    n += self._release(int(lt[k]))
                     self._gps(batch[k])
-        if final:
-            n += self._release(_FOREVER)
-        return n
+        return n + self._release(_FOREVER if final else int(lt[-1]))
 
     def _remember(self, lt: NDArray[np.int64], dimu: cdr.DecodedImu) -> int:
         """Keep log time and frame of the batch's IMU samples; returns the first one's tag."""
