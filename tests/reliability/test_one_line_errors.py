@@ -11,6 +11,7 @@ import os
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from harness import ProcessManager, repo_root, workspace_env
@@ -29,13 +30,26 @@ def _ins(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
     return code, capsys.readouterr().err
 
 
-def test_report_on_a_one_byte_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    bag = tmp_path / "one.mcap"
-    bag.write_bytes(b"\x00")
-    code, err = _ins(capsys, "report", str(bag))
+MALFORMED = {
+    "one_byte": b"\x00",
+    "garbage": np.random.default_rng(12).bytes(5000),
+    "magic_only": b"\x89MCAP0\r\n",
+    "header_cut": b"\x89MCAP0\r\n\x01\xff\xff\x00\x00",
+}
+
+
+@pytest.mark.parametrize("command", ["report", "info", "play", "recover"])
+@pytest.mark.parametrize("kind", sorted(MALFORMED))
+def test_malformed_bags_are_one_line(command: str, kind: str, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    bag = tmp_path / f"{kind}.mcap"
+    bag.write_bytes(MALFORMED[kind])
+    extra = ["-o", str(tmp_path / "fixed.mcap")] if command == "recover" else []
+    code, err = _ins(capsys, command, str(bag), *extra)
     assert code != 0
     line = _one_line(err)
-    assert line.startswith("ins report: error: cannot read") and str(bag) in line
+    assert line.startswith(f"ins {command}: error:") and str(bag) in line
+    assert not (tmp_path / "fixed.mcap").exists()
 
 
 def test_report_with_an_unwritable_plot(tmp_path: Path,

@@ -97,9 +97,13 @@ def load_recording(path: Path, initial_heading_deg: float = 90.0,
     from mcap.exceptions import McapError
     from mcap_ros2.reader import read_ros2_messages
 
+    from ins_bag.reader import BagReader
+
     for p in (path, truth_from):
         if p is not None and not p.is_file():
             raise InsError(f"no such bag: {p}")
+        if p is not None:
+            BagReader(p).close()  # not an MCAP file, a cut header: the reader's one line
     series = {t: _Series() for t in TOPICS}
     quats = _Series()
     truth_quats = _Series()
