@@ -119,3 +119,33 @@ def test_late_simulated_start_is_caught_up_bounded(ros: RosHarness) -> None:
     lagged = [d for d in diags if float(d.get("start_lag_s", 0)) > 0]
     assert lagged and float(lagged[0]["start_lag_s"]) >= lag_s - 0.1
     assert any(d["_msg"].startswith("catching up") for d in diags)
+
+
+@pytest.mark.integration
+@pytest.mark.timeout(120)
+def test_full_disk_is_one_line_and_keeps_what_was_written(procs: ProcessManager,
+                                                         tmp_path: Path) -> None:
+    """A file size limit (``ulimit -f``: writes fail like on a full disk): the recorder stops
+    by itself with one line, and the part written is readable and recoverable."""
+    import shlex
+
+    from ins_bag.recover import recover
+
+    daq = procs.start("ins_daq_driver", "daq_node", ["--ros-args", "-p", "rate_hz:=2000.0"])
+    out = tmp_path / "full.mcap"
+    ins = procs.executable("ins_bringup", "ins")
+    rec = procs.start_cmd(["bash", "-c", f"ulimit -f 100; exec {shlex.quote(str(ins))} record "
+                           f"-o {shlex.quote(str(out))} /imu/data_raw /imu/temperature"],
+                          name="recorder")
+    rc = rec.popen.wait(timeout=90)
+    text = rec.output()
+    assert daq.running()
+    assert rc == 3, text[-2000:]
+    errors = [ln for ln in text.splitlines() if ln.startswith("ins record: error:")]
+    assert len(errors) == 1 and "disk full" in errors[0], text[-2000:]
+    assert "Traceback" not in text
+    fixed = tmp_path / "fixed.mcap"
+    report = recover(out, fixed)
+    with BagReader(fixed) as r:
+        assert r.indexed and r.message_counts().get("/imu/data_raw", 0) > 0
+    assert report.messages > 0
