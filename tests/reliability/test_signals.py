@@ -207,3 +207,26 @@ def test_bringup_with_recorder_stops_cleanly(case: tuple[str, signal.Signals],
         for pid in left:
             os.kill(pid, signal.SIGKILL)
     assert not left, f"processes left behind: {left}"
+
+
+@pytest.mark.integration
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("case", [("foreground", signal.SIGINT), ("background", signal.SIGINT),
+                                  ("foreground", signal.SIGTERM), ("group", signal.SIGHUP)],
+                         ids=_ids)
+def test_ins_stopped_while_loading(case: tuple[str, signal.Signals], procs: ProcessManager,
+                                   tmp_path: Path) -> None:
+    """A signal as soon as ``ins`` catches it (while rclpy and the subcommand load): exit 0,
+    no traceback, and ``ins record`` either never created its file or closed it."""
+    mode, sig = case
+    out = tmp_path / "early.mcap"
+    prog = launch(procs, [_exe("ins_bringup", "ins"), "record", "-o", str(out)], mode, tmp_path,
+                  "recorder")
+    assert wait_until(lambda: handles_stop_signals(prog.pid), 30.0, step_s=0.002)
+    prog.signal(sig)
+    rc = prog.wait(STOP_TIMEOUT_S)
+    assert rc == 0, prog.proc.output()[-3000:]
+    _clean_output(prog.proc.output())
+    if out.exists():
+        with BagReader(out) as r:
+            assert r.indexed and not r.problems
