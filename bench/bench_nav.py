@@ -377,13 +377,18 @@ DRIFT_CONFIGS = {
     "same, righting c_reg_phi 1.0 / c_reg_omega 0.25": {
         "mechanisation": "quaternion", "righting": True, "compensation": True,
         "c_reg_phi": 1.0, "c_reg_omega": 0.25},
+    # config/strapdown_node.yaml as it is (no preset): zero-velocity updates, rest-gated
+    # righting, the filter; no GPS in this static run.
+    "config/ defaults (ZUPT, rest-gated righting; no GPS)": {"_aided": True},
 }
 
 
 @case("nav_drift_table")
 def drift_table() -> list[Figure]:
     """Static drift on the simulated board after a 20-min warm-up (paper Tables 4 and 5);
-    median over seeds 0–4 at 300 Hz."""
+    median over seeds 0–4 at 300 Hz. The paper rows run config/presets/paper.yaml (righting
+    gated by | |f| − g | only, no ZUPT, no GPS) with the changes named; the last row the
+    defaults as they are."""
     from ins_daq_driver.sim_source import TemperatureProfile
     from ins_nav_core.core import NavCore
 
@@ -393,7 +398,9 @@ def drift_table() -> list[Figure]:
         d = navdata.sim_board_imu("static_level", 66.0, seed=seed, temperature=prof,
                                   preroll_s=1200.0)
         for name, kw in DRIFT_CONFIGS.items():
-            core = NavCore(navdata.make_config(**kw), navdata.compensation())
+            cfg = (navdata.make_aided_config() if kw.get("_aided")
+                   else navdata.make_config(**kw))  # the others: the paper preset + kw
+            core = NavCore(cfg, navdata.compensation())
             # The temperature stream has been running since switch-on (the 20 min warm-up).
             _, outs = navdata.run_core(core, d, temp_every=10)
             r = navdata.arrays(outs)

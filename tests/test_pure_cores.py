@@ -17,7 +17,6 @@ PACKAGES = ["ins_common", "ins_sim", "ins_daq_driver", "ins_gps_bridge", "ins_na
 ROS_ADAPTERS = [
     "ins_common.ros", "ins_common.ros.*",
     "*.*_node",
-    "ins_nav_core.replay",
     "ins_bag.recorder", "ins_bag.player", "ins_bag.rosmsg", "ins_bag.cli", "ins_bag.ros_*",
     "ins_bringup", "ins_bringup.*",
 ]

@@ -162,7 +162,7 @@ def _run(args: argparse.Namespace, opts: bringup.BringupOptions, bag: Path, init
     png = report.plot_recording(rec, bag.with_suffix(".png"),
                                 title=f"ins demo: {args.scenario}")
     if not interrupted and not args.no_replay:
-        runs = [("live: euler + righting (config/)", live_rows)]
+        runs = [("live: config/ defaults (GPS filter, ZUPT, NHC)", live_rows)]
         for label, name, sets in REPLAYS:
             out_bag = out / f"replay_{name}.mcap"
             if not _replay(bag, out_bag, sets, stop):
@@ -179,10 +179,13 @@ def _run(args: argparse.Namespace, opts: bringup.BringupOptions, bag: Path, init
 
 
 # Configurations replayed offline over the recorded IMU data (label, file name, --set items).
+# The paper's modes use the preset config/presets/paper.yaml (righting gated by | |f| - g |
+# only, no zero-velocity updates, GPS not fused).
+_PAPER = ["righting_gate=accel", "zupt=false", "gps_aiding=false"]
 REPLAYS: list[tuple[str, str, list[str]]] = [
-    ("euler, righting off (paper, unregulated)", "unregulated", ["righting=false"]),
-    ("quaternion + compensation + fast righting", "quaternion",
-     ["mechanisation=quaternion", "compensation=true", "c_reg_phi=1.0", "c_reg_omega=0.25"]),
+    ("paper preset, righting off (unregulated)", "unregulated", [*_PAPER, "righting=false"]),
+    ("paper preset, righting on (regulated)", "regulated", _PAPER),
+    ("defaults without GPS (ZUPT, NHC, rest-gated righting)", "no_gps", ["gps_aiding=false"]),
 ]
 
 

@@ -1,22 +1,21 @@
 """``ins replay IN.mcap -o OUT.mcap [--params FILE.yaml] [--set NAME=VALUE …]``.
 
-Runs the navigation core offline over the recorded ``imu/data_raw`` and ``imu/temperature`` as
-fast as the machine allows and writes what the live ``strapdown_node`` would publish for the
-same input — ``ins/odom``, ``imu/data``, ``ins/attitude`` — built by the node's own conversion
-functions and stamped with the input stamps (log time = the input sample's log time). Parameters:
-the node's defaults (``config/strapdown_node.yaml``), then a ROS parameter file (``--params``),
-then ``--set`` overrides, each validated like the node validates them.
+Runs the navigation core offline over the recorded ``imu/data_raw``, ``imu/temperature``,
+``gps/fix`` and ``gps/vel`` as fast as the machine allows and writes what the live
+``strapdown_node`` would publish for the same input — ``ins/odom``, ``imu/data``,
+``ins/attitude``, ``ins/fix``, ``ins/datum`` — stamped with the input stamps (log time = the
+input sample's log time). Parameters: the node's defaults (``config/strapdown_node.yaml``), then
+a ROS parameter file (``--params``), then ``--set`` overrides, each validated like the node
+validates them.
 
-Bag I/O uses :mod:`ins_bag` (reader and crash-safe writer). Messages are processed in log-time
-order, as the live node receives them, in batches of ``BATCH`` messages: the inputs are decoded
-for the whole batch with :mod:`ins_nav_core.cdr` (rclpy as the fallback for anything else than
-little-endian CDR), the temperatures are handed to the core, which applies each by its stamp
-(the sample at stamp t uses the latest temperature of stamp ≤ t, as the live node does), the IMU
-samples go through :meth:`NavCore.add_imu_block` (the live node's core and compiled loop), and
-samples beyond the newest temperature stamp wait for the next batch; the outputs are
-encoded for the whole batch from byte templates identical to the node's messages
-(``tests/nav/test_cdr.py``) and appended to the bag with one :meth:`BagWriter.write_many` (the
-same records, in the same order, as a ``write`` per message).
+Messages are processed in log-time order, as the live node receives them, in batches of
+``BATCH`` messages, through the node's own parts: the batch's IMU and temperature messages are
+decoded at once (:mod:`ins_nav_core.cdr`), go into :class:`ins_nav_core.hold.TemperatureHold`
+and through :meth:`NavCore.add_imu_block` (the compiled loop); GPS messages reach the core where
+they were received; :class:`ins_nav_core.outputs.OutputStage` encodes the solutions from the
+same byte templates as the node (``tests/nav/test_cdr.py``), appended with
+:meth:`BagWriter.write_many`. Bag I/O is :mod:`ins_bag`. The module imports without rclpy;
+rclpy decodes only what :mod:`ins_nav_core.cdr` does not (big-endian CDR, the GPS messages).
 """
 
 from __future__ import annotations
@@ -30,10 +29,7 @@ from typing import Any
 
 import numpy as np
 import yaml
-from geometry_msgs.msg import TwistWithCovarianceStamped
 from numpy.typing import NDArray
-from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import Imu, NavSatFix, Temperature
 
 from ins_bag.qos import OfferedQos
 from ins_bag.reader import BagMessage, BagReader
@@ -108,6 +104,9 @@ class _Replayer:
         try:
             return cdr.decode_imu(datas)
         except ValueError:
+            from rclpy.serialization import deserialize_message
+            from sensor_msgs.msg import Imu
+
             msgs = [deserialize_message(d, Imu) for d in datas]
             frames = sorted({m.header.frame_id for m in msgs})
             return cdr.DecodedImu(
@@ -125,6 +124,9 @@ class _Replayer:
         try:
             return cdr.decode_temperature(datas)
         except ValueError:
+            from rclpy.serialization import deserialize_message
+            from sensor_msgs.msg import Temperature
+
             msgs = [deserialize_message(d, Temperature) for d in datas]
             return cdr.DecodedTemperature(
                 np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
@@ -199,6 +201,8 @@ class _Replayer:
                 m += c
             gps = self.out.gps_messages(blk, enc.index, self.core.aiding.datum, self.gps_frame)
             if gps:
+                from rclpy.serialization import serialize_message
+
                 self.bag.write_many(["/" + topic for topic, _, _ in gps],
                                     [serialize_message(msg) for _, _, msg in gps],
                                     np.array([self.lt[rows[r]] for _, r, _ in gps],
@@ -207,6 +211,12 @@ class _Replayer:
 
     def _gps(self, m: BagMessage) -> None:
         self.gps_count += 1
+        # rclpy's serialisation and the message types only when the bag has GPS topics:
+        # everything else here runs without rclpy (tests/test_pure_cores.py)
+        from geometry_msgs.msg import TwistWithCovarianceStamped
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import NavSatFix
+
         try:
             if m.topic in FIX_TOPICS:
                 msg = deserialize_message(m.data, NavSatFix)
