@@ -43,6 +43,7 @@ from ins_common.ros.params import declare_parameters
 from ins_common.ros.qos import best_effort, latched, reliable
 from ins_common.ros.runner import run_node
 from ins_common.ros.stamps import ns_to_stamp, stamp_to_ns
+from ins_common.ros.take import take_waiting
 from ins_nav_core import cdr
 from ins_nav_core.core import NavBlock, NavOutput, NavPhase
 from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
@@ -157,13 +158,8 @@ class StrapdownNode(Node):
     # ------------------------------------------------------------------ data
     @staticmethod
     def _take(sub: Any) -> Any:
-        """Take one more waiting message from ``sub`` (None when its queue is empty)."""
-        try:
-            with sub.handle:
-                info = sub.handle.take_message(sub.msg_type, sub.raw)
-        except Exception:  # an API change must not stop the node: no draining then
-            return None
-        return None if info is None else info[0]
+        """One more message already waiting for ``sub`` (None when its queue is empty)."""
+        return take_waiting(sub)
 
     def _on_imu(self, data: bytes) -> None:
         """Integrate this sample and every sample already waiting (one executor dispatch per
