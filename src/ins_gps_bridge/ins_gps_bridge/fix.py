@@ -143,6 +143,7 @@ class NmeaCounters:
     ubx_checksum_errors: int = 0
     ubx_unused: int = 0
     nmea_superseded: int = 0  # epochs of one source (mostly NMEA) not published: UBX gave them
+    fixes_without_position: int = 0  # an epoch claimed a fix but gave no position: NO_FIX
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)

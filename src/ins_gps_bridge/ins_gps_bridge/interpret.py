@@ -176,8 +176,9 @@ class EpochInterpreter:
             sol = _Solution(status, r.lat_deg if r else None, r.lon_deg if r else None, None,
                             None, None, None, None)
         if sol.status != FixStatus.NO_FIX and (sol.lat is None or sol.lon is None):
-            self._problem("field_errors", "fix reported without a position")
-            self.counters.field_errors += 1
+            # the sentences were fine, the epoch is not: counted apart from rejected sentences
+            self._problem("fixes_without_position", "fix reported without a position")
+            self.counters.fixes_without_position += 1
             sol = _Solution(FixStatus.NO_FIX, None, None, None, None, sol.hdop, sol.num_sats,
                             sol.quality)
         return sol
