@@ -152,8 +152,9 @@
     # imu_link while moving; needs the board's forward axis along the vehicle's): bounds the
     # error growth without GPS. bool.
     nhc: true
-    # Its standard deviation (sideslip, bumps), m/s, range 1e-3 .. 10.
-    nhc_sigma_m_s: 0.1
+    # Its standard deviation (sideslip, bumps, and the errors the filter does not model), m/s,
+    # range 1e-3 .. 10 (0.3: best fused RMS and 2σ share on the simulated drive, bench_aiding).
+    nhc_sigma_m_s: 0.3
     # Applied above this estimated speed, m/s, range 0 .. 100.
     nhc_min_speed_m_s: 1.0
     # Take the geodetic position of the odom origin from datum (else: the mean of the fixes in
