@@ -64,6 +64,7 @@ class BringupOptions:
     record: Path | None = None
     record_args: list[str] = field(default_factory=list)
     log_dir: Path | None = None
+    gps_outages: tuple[tuple[float, float], ...] = ()  # simulated receiver silent (sim time, s)
 
 
 def _node_spec(key: str, opts: BringupOptions, fixed: dict[str, str]) -> NodeSpec:
@@ -120,7 +121,8 @@ def sim_receiver(opts: BringupOptions, link: Path, start_time_s: float) -> Itera
     traj = make_trajectory(opts.scenario)
     t0_monotonic = time.monotonic() + (start_time_s - time.time())
     config = SimReceiverConfig(seed=opts.seed,
-                               start_utc=datetime.fromtimestamp(start_time_s, UTC))
+                               start_utc=datetime.fromtimestamp(start_time_s, UTC),
+                               outages=opts.gps_outages)
     rx, path = start_sim_receiver(traj, link=link, config=config, t0_monotonic=t0_monotonic)
     try:
         yield path
@@ -183,6 +185,9 @@ def add_arguments(p: argparse.ArgumentParser, demo: bool = False) -> None:
         p.add_argument("--work-dir", type=Path, default=Path("out/bringup"),
                        help="logs and the simulated receiver's pty link (default out/bringup)")
     p.add_argument("--no-gps", action="store_true", help="start without gps_node")
+    p.add_argument("--gps-outage", action="append", default=[], metavar="START:END",
+                   help="simulated receiver silent from START to END s of simulated time "
+                        "(repeatable), e.g. 60:90")
     p.add_argument("--namespace", default="", help="namespace of all nodes")
     p.add_argument("--name", action="append", default=[], metavar="NODE=NAME",
                    help="rename a node, e.g. daq_node=imu0 (repeatable)")
@@ -219,6 +224,21 @@ def options_from_args(args: argparse.Namespace) -> BringupOptions:
         opts.params_files.setdefault(node, []).append(Path(path))
     if opts.hardware and opts.gps and not opts.port:
         raise ConfigError("--hardware needs --port PATH for the GPS receiver (or --no-gps)")
+    outages = []
+    for text in getattr(args, "gps_outage", None) or []:
+        a, sep, b = text.partition(":")
+        try:
+            start, end = float(a), float(b)
+        except ValueError:
+            start = end = -1.0
+        if not sep or not 0.0 <= start < end:
+            raise ConfigError(f"--gps-outage expects START:END in seconds with 0 <= START < END, "
+                              f"got {text!r}")
+        outages.append((start, end))
+    if outages and (opts.hardware or not opts.gps):
+        raise ConfigError("--gps-outage is for the simulated receiver (not with --hardware or "
+                          "--no-gps)")
+    opts.gps_outages = tuple(outages)
     return opts
 
 

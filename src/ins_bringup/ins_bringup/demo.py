@@ -159,6 +159,8 @@ def _run(args: argparse.Namespace, opts: bringup.BringupOptions, bag: Path, init
     live_rows = drift_rows(data)
     print(format_table(live_rows, f"Drift of the live run against {truth} ({args.scenario}, "
                                   "config/ defaults)"))
+    if line := report.gps_comparison(rec):
+        print(line)
     png = report.plot_recording(rec, bag.with_suffix(".png"),
                                 title=f"ins demo: {args.scenario}")
     if not interrupted and not args.no_replay:

@@ -196,6 +196,47 @@ def run_data(rec: Recording, label: str = "") -> RunData:
                    truth["p"], truth["v"], truth["e"], label=label)
 
 
+def _gps_origin(rec: Recording) -> tuple[float, float, float]:
+    """The navigation's origin is where it initialised: the mean of the fixes taken before its
+    first output (as the filter's datum: the fixes of the initialisation window)."""
+    t0 = rec.odom_t[0]
+    before = rec.gps_llh[rec.gps_t <= t0] if np.any(rec.gps_t <= t0) else rec.gps_llh[:1]
+    mean = before.mean(axis=0)
+    return float(mean[0]), float(mean[1]), float(mean[2])
+
+
+def gps_comparison(rec: Recording) -> str:
+    """Fused solution and raw GPS fixes against the truth (a simulated run with GPS): the
+    horizontal RMS at the fixes' stamps, and the fused error at the end of the longest gap of
+    more than 3 s between fixes (an outage). Empty without truth or GPS."""
+    if not rec.has_truth or len(rec.gps_t) < 2 or len(rec.odom_t) < 2:
+        return ""
+    from ins_sim.geodesy import geodetic_to_enu
+
+    t0, t1 = rec.odom_t[0], rec.odom_t[-1]
+    sel = (rec.gps_t >= t0) & (rec.gps_t <= t1)
+    if sel.sum() < 2:
+        return ""
+    gt = rec.gps_t[sel]
+    enu = np.asarray(geodetic_to_enu(rec.gps_llh[sel, 0], rec.gps_llh[sel, 1],
+                                     rec.gps_llh[sel, 2], _gps_origin(rec)))
+    truth = _interp(gt, rec.truth_t, rec.truth_pos_n)
+    fused = _interp(gt, rec.odom_t, rec.pos_n)
+    raw_rms = float(np.sqrt(np.mean(np.sum((enu[:, :2] - truth[:, :2]) ** 2, axis=1))))
+    fused_rms = float(np.sqrt(np.mean(np.sum((fused[:, :2] - truth[:, :2]) ** 2, axis=1))))
+    line = (f"GPS against the truth (horizontal RMS at the {len(gt)} fixes): fused "
+            f"{fused_rms:.2f} m, raw fixes {raw_rms:.2f} m")
+    gaps = np.diff(gt)
+    if len(gaps) and gaps.max() > 3.0:
+        k = int(np.argmax(gaps))
+        t_end = gt[k + 1] - 1e-3
+        p = _interp(np.array([t_end]), rec.odom_t, rec.pos_n)[0]
+        tp = _interp(np.array([t_end]), rec.truth_t, rec.truth_pos_n)[0]
+        line += (f"; outage of {gaps[k]:.0f} s from {gt[k] - t0:.0f} s: fused error "
+                 f"{float(np.hypot(*(p[:2] - tp[:2]))):.1f} m at its end")
+    return line
+
+
 def plot_recording(rec: Recording, path: Path, title: str = "") -> Path:
     """Attitude, velocity, position and temperature against truth, as one PNG."""
     import matplotlib
@@ -226,12 +267,8 @@ def plot_recording(rec: Recording, path: Path, title: str = "") -> Path:
     if len(rec.gps_t) > 1 and len(data.t_s):
         from ins_sim.geodesy import geodetic_to_enu
 
-        # The navigation's origin is where it initialised: average the fixes taken before.
-        before = rec.gps_llh[rec.gps_t <= t0] if np.any(rec.gps_t <= t0) else rec.gps_llh[:1]
-        mean = before.mean(axis=0)
-        origin = (float(mean[0]), float(mean[1]), float(mean[2]))
         enu = np.asarray(geodetic_to_enu(rec.gps_llh[:, 0], rec.gps_llh[:, 1],
-                                         rec.gps_llh[:, 2], origin))
+                                         rec.gps_llh[:, 2], _gps_origin(rec)))
         for i, c in enumerate(colors[:2]):
             axes[2].plot(rec.gps_t - t0, enu[:, i], "o", ms=2.5, color=c, alpha=0.6,
                          label=f"{'EN'[i]} GPS")
@@ -284,6 +321,8 @@ def run(args: argparse.Namespace) -> int:
     data = run_data(rec)
     truth = "simulated truth" if rec.has_truth else "a board at rest (no truth in the bag)"
     print(format_table(drift_rows(data), f"Drift of {args.bag.name} against {truth}"))
+    if line := gps_comparison(rec):
+        print(line)
     try:
         png = plot_recording(rec, plot_path, title=args.bag.name)
     except OSError as exc:
