@@ -160,7 +160,9 @@ def test_player_stops_cleanly(case: tuple[str, signal.Signals], small_bag: Path,
     mode, sig = case
     prog = launch(procs, [_exe("ins_bringup", "ins"), "play", str(small_bag), "--delay", "0"],
                   mode, tmp_path, "player")
-    assert wait_until(lambda: handles_stop_signals(prog.pid), 30.0), prog.proc.output()
+    assert wait_until(lambda: "ins play: playing" in prog.proc.output(), 30.0), \
+        prog.proc.output()
+    assert handles_stop_signals(prog.pid)
     prog.signal(sig)
     rc = prog.wait(STOP_TIMEOUT_S)
     assert rc == 0, prog.proc.output()[-3000:]

@@ -246,6 +246,8 @@ def run(args: argparse.Namespace) -> int:
             stop.on_stop(player.request_stop)  # the pacing thread stops at once
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(node)
+            print(f"ins play: playing {opts.bag} ({len(node.topics)} topics)"
+                  + (", looping" if opts.loop else ""), file=sys.stderr, flush=True)
             node.start()
             try:
                 spin_until_stopped(executor, stop, player.finished.is_set)
