@@ -6,6 +6,7 @@ non-finite, temperature loss, reset, righting switch) falling inside a block."""
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -146,3 +147,39 @@ def test_reset_and_status_while_the_compiled_loop_owns_the_solution() -> None:
     for i in range(3000, 3100):
         ref.add_imu(int(d.t_ns[i]), *imu[i].tolist())
     assert ref.status() == blk.status()
+
+
+_PY_RUN = r"""
+import sys, numpy as np
+sys.path.insert(0, {nav!r})
+from navdata import perfect_imu, make_config, make_aided_config
+from ins_nav_core.core import NavCore
+from ins_sim.trajectory import make_trajectory
+d = perfect_imu(make_trajectory("gyrating"), 9.0)
+imu = np.hstack([d.accel, d.rate])
+rows = []
+for mech in ("euler", "quaternion"):
+    for cfg in (make_config(mechanisation=mech, compensation=False),
+                make_aided_config(mechanisation=mech, compensation=False)):
+        core = NavCore(cfg)
+        b = core.add_imu_block(d.t_ns, imu)
+        rows.append(np.hstack([b.out[b.valid], b.cov[b.valid]]))
+np.save({out!r}, np.concatenate(rows))
+"""
+
+
+def test_the_python_and_the_compiled_step_are_the_same_code(tmp_path: Path) -> None:
+    """The step runs as plain Python under NUMBA_DISABLE_JIT=1 (register_jitable functions
+    called from Python) and compiled in this process: the same numbers to 1e-12."""
+    import os
+    import subprocess
+    import sys
+
+    nav = str(Path(__file__).resolve().parent)
+    out_py, out_jit = tmp_path / "py.npy", tmp_path / "jit.npy"
+    for path, env in ((out_py, {"NUMBA_DISABLE_JIT": "1"}), (out_jit, {})):
+        subprocess.run([sys.executable, "-c", _PY_RUN.format(nav=nav, out=str(path))],
+                       env={**os.environ, **env}, check=True, timeout=600)
+    a, b = np.load(out_py), np.load(out_jit)
+    assert a.shape == b.shape and len(a) > 4 * 1000
+    assert (np.abs(a - b) / np.maximum(1.0, np.abs(b))).max() <= 1e-12
