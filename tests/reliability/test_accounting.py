@@ -33,6 +33,7 @@ def _ns(m: Any) -> int:
 @pytest.mark.timeout(120)
 def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
                                       tmp_path: Path) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu
 
@@ -40,6 +41,11 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     rec = procs.start("ins_bringup", "ins", ["record", "-o", str(out), "/acc/imu",
                                              "--queue-depth", "50"], name="recorder")
     node = ros.node("accounting_source")
+    diags: list[DiagnosticStatus] = []
+    node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: diags.extend(st for st in m.status if st.name == "ins_recorder"),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     pub = node.create_publisher(Imu, "/acc/imu",
                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
     assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30.0), rec.output()
@@ -66,7 +72,7 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
         os.kill(rec.pid, signal.SIGCONT)
     ros.spin_for(1.5)
     send(200)
-    ros.spin_for(1.5)
+    ros.spin_until(lambda: any(d.level == DiagnosticStatus.WARN for d in diags), 5.0)
     assert procs.stop(rec) == 0, rec.output()[-2000:]
     text = rec.output()
     with BagReader(out) as r:
@@ -78,6 +84,12 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     assert recorded + lost == sent, (recorded, lost, sent, text[-1500:])
     assert int(meta["sequence_gaps:/acc/imu"]) + int(meta["lost_dds:/acc/imu"]) == lost
     assert f"LOST /acc/imu {lost}" in text
+    # /diagnostics said so while recording: OK before the loss, WARN with the count since
+    assert diags and diags[0].level == DiagnosticStatus.OK
+    warn = [d for d in diags if d.level == DiagnosticStatus.WARN]
+    assert warn, [d.message for d in diags]
+    counts = [int(d.message.split()[0]) for d in warn]  # "N message(s) lost", growing to lost
+    assert all(0 < a <= b <= lost for a, b in zip(counts, [*counts[1:], lost], strict=True))
     # what is in the bag is in order and ends with the last message sent
     assert np.all(np.diff(stamps) > 0) and stamps[-1] == (sent - 1) * 500_000
 
