@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from harness import ProcessManager, RosHarness
+from ins_bag.info import bag_info, format_info
 from ins_bag.reader import BagReader
 
 
@@ -84,6 +85,7 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     assert recorded + lost == sent, (recorded, lost, sent, text[-1500:])
     assert int(meta["sequence_gaps:/acc/imu"]) + int(meta["lost_dds:/acc/imu"]) == lost
     assert f"LOST /acc/imu {lost}" in text
+    assert f"Recorder:     LOST /acc/imu {lost}" in format_info(bag_info(out))  # ins info
     # /diagnostics said so while recording: OK before the loss, WARN with the count since
     assert diags and diags[0].level == DiagnosticStatus.OK
     warn = [d for d in diags if d.level == DiagnosticStatus.WARN]

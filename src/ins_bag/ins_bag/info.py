@@ -41,6 +41,9 @@ class BagInfo:
     messages: int
     topics: list[TopicSummary]
     metadata: list[str]
+    #: ``ins record``'s own count of lost messages per topic (its ``ins_recorder`` record);
+    #: None when the bag has no such record (another writer, or a recorder that was killed).
+    recorder_lost: dict[str, int] | None = None
 
 
 def bag_info(path: str | os.PathLike[str]) -> BagInfo:
@@ -60,7 +63,23 @@ def bag_info(path: str | os.PathLike[str]) -> BagInfo:
             compression=r.compressions(), start_ns=span[0] if span else None,
             end_ns=span[1] if span else None, duration_s=duration,
             messages=sum(counts.values()), topics=topics, metadata=sorted(r.metadata),
+            recorder_lost=_recorder_lost(r.metadata.get("ins_recorder")),
         )
+
+
+def _recorder_lost(records: list[dict[str, str]] | None) -> dict[str, int] | None:
+    if not records:
+        return None
+    rec = records[-1]
+    lost: dict[str, int] = {}
+    try:
+        for key, value in rec.items():
+            kind, _, topic = key.partition(":")
+            if kind in ("lost_dds", "sequence_gaps") and topic:
+                lost[topic] = lost.get(topic, 0) + int(value)
+    except ValueError:
+        return None
+    return lost
 
 
 def _stamp(t_ns: int | None) -> str:
@@ -90,6 +109,12 @@ def format_info(info: BagInfo) -> str:
         f"End:          {_stamp(info.end_ns)}",
         f"Messages:     {info.messages}",
         f"Metadata:     {', '.join(info.metadata) or '-'}",
+    ]
+    if info.recorder_lost is not None:
+        bad = {t: n for t, n in sorted(info.recorder_lost.items()) if n}
+        lines.append("Recorder:     " + ("nothing lost" if not bad else "LOST " + ", ".join(
+            f"{t} {n}" for t, n in bad.items())))
+    lines += [
         "Topics:",
     ]
     w = max((len(t.topic) for t in info.topics), default=5)
