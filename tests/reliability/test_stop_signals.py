@@ -54,7 +54,8 @@ def test_ros_args_checks(tmp_path: Path) -> None:
     for args, words in ((["-p", "frame_id:="], "frame_id:=''"),
                         (["-p", "frame_id"], "NAME:=VALUE"),
                         (["--params-file", str(tmp_path / "missing.yaml")], "missing.yaml"),
-                        (["--params-file", str(good), "--param", ":=3"], "NAME:=VALUE")):
+                        (["--params-file", str(good), "--param", ":=3"], "NAME:=VALUE"),
+                        (["-r", "imu/data_raw"], "FROM:=TO"), (["--remap", ":=x"], "FROM:=TO")):
         with pytest.raises(ConfigError) as info:
             check_ros_args(["prog", "--ros-args", *args])
         assert words in str(info.value) and "\n" not in str(info.value)

@@ -146,8 +146,9 @@ def rcl_error_line(exc: BaseException) -> str:
 
 def check_ros_args(args: Sequence[str]) -> None:
     """The ``--ros-args`` mistakes rcl reports badly, as one :class:`ConfigError` line: a
-    ``--params-file`` that is missing, not YAML or not a mapping, and a ``-p`` rule without a
-    value (rcl cannot parse ``-p name:=``; an empty string is ``-p "name:=''"``)."""
+    ``--params-file`` that is missing, not YAML or not a mapping, a ``-p`` rule without a value
+    (rcl cannot parse ``-p name:=``; an empty string is ``-p "name:=''"``) and a ``-r`` rule
+    without both sides."""
     import yaml
 
     inside = False
@@ -170,6 +171,11 @@ def check_ros_args(args: Sequence[str]) -> None:
             if not isinstance(data, dict):
                 raise ConfigError(f"--params-file {path}: expected a mapping of node names to "
                                   "ros__parameters")
+        elif inside and a in ("-r", "--remap"):
+            rule = next(it, "")
+            src, sep, dst = rule.partition(":=")
+            if not sep or not src or not dst:
+                raise ConfigError(f"{a} {rule!r}: expected FROM:=TO (e.g. imu/data_raw:=imu0)")
         elif inside and a in ("-p", "--param"):
             rule = next(it, "")
             name, sep, value = rule.partition(":=")
