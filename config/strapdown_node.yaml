@@ -130,8 +130,8 @@
     # Innovation gate: a GPS update whose normalised innovation squared exceeds this is
     # rejected and counted (16.3 = chi-square, 3 degrees of freedom, 99.9 %), range 0.1 .. 1e6.
     gps_gate_chi2: 16.3
-    # After this many rejections in a row the position/velocity are reset to the GPS,
-    # range 1 .. 1000.
+    # After this many rejections in a row (position fixes and velocities counted apart) the
+    # position or the velocity is reset to the GPS, range 1 .. 1000.
     gps_max_rejections: 5
     # Position standard deviation of a fix whose covariance type is UNKNOWN, m,
     # range 0.01 .. 1000.

@@ -6,6 +6,7 @@ independence of the solution from the arrival time of a fix, and bad measurement
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -186,3 +187,24 @@ def test_zero_velocity_updates_hold_a_resting_board() -> None:
     assert core.aiding.counters.zupts > 150
     assert np.linalg.norm(out[-1, 0:3]) < 1.0
     assert np.linalg.norm(out[-1, 3:6]) < 0.02
+
+
+def test_a_far_off_overconfident_velocity_is_reset_by_consistent_gps_velocities() -> None:
+    """Velocities refused by the gate count apart from fixes: five in a row reset the velocity
+    to the GPS (position fixes passing meanwhile do not hold that off)."""
+    core, d = _navigating_core()
+    core.aiding.config = replace(core.aiding.config, zupt=False)  # nothing else corrects it
+    core._st[0]["vel_enu_m_s"] = (2.0, 0.0, 0.0)  # a velocity error the covariance denies
+    imu = np.hstack([d.accel, d.rate])
+    dt = 1_000_000_000 // RATE
+    t = int(d.t_ns[-1])
+    a = core.aiding
+    cov = (0.0025, 0.0, 0.0, 0.0, 0.0025, 0.0, 0.0, 0.0, 0.0025)
+    for k in range(1, 7):
+        t_k = t + 60 * k * dt
+        a.add_fix(_fix(t_k - dt, var=4.0))  # passes the gate between the refused velocities
+        a.add_velocity(GpsVelocity(t_k, (0.0, 0.0, 0.0), cov))
+        core.add_imu_block(t + dt * np.arange(60 * k - 59, 60 * k + 1), imu[:60])
+    assert a.counters.fixes_used >= 5
+    assert a.counters.rejected_innovation >= 5 and a.counters.gps_resets == 1
+    assert np.linalg.norm(core.vel_enu_m_s) < 0.2

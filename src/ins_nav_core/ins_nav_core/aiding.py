@@ -83,7 +83,8 @@ class _Dynamic:
     last_zupt_ns: int = -(2**62)
     at_rest: bool = False
     heading_aligned: bool = False
-    rejections_in_row: int = 0
+    rejections_in_row: int = 0  # position fixes refused by the gate in a row
+    vel_rejections_in_row: int = 0  # velocities refused by the gate in a row
     last_update_ns: int | None = None
     last_nis: float = 0.0
 
@@ -388,7 +389,8 @@ class Aiding:
         H = np.zeros((3, 15))
         H[:, 3:6] = np.eye(3)
         if self._update(H, v - s["vel_enu_m_s"], cov, gate=True):
-            self._accepted(t_m)
+            self.dyn.vel_rejections_in_row = 0
+            self.dyn.last_update_ns = t_m
             self.counters.velocities_used += self._counting
         else:
             self._rejected(None, v, cov)
@@ -398,11 +400,22 @@ class Aiding:
         self.dyn.last_update_ns = t_m
 
     def _rejected(self, pos: Float | None, vel: Float | None, cov: Float) -> None:
+        """A measurement refused by the gate. Position fixes and velocities count apart: a
+        solution whose velocity is far off (and overconfident) refuses every GPS velocity while
+        its position still passes, so each kind resets itself after ``gps_max_rejections`` in
+        a row."""
         self.counters.rejected_innovation += self._counting
         d = self.dyn
-        d.rejections_in_row += 1
-        if d.rejections_in_row < self.config.gps_max_rejections:
-            return
+        if pos is not None:
+            d.rejections_in_row += 1
+            if d.rejections_in_row < self.config.gps_max_rejections:
+                return
+            d.rejections_in_row = 0
+        else:
+            d.vel_rejections_in_row += 1
+            if d.vel_rejections_in_row < self.config.gps_max_rejections:
+                return
+            d.vel_rejections_in_row = 0
         # The solution is far from a consistent GPS: take the GPS and start the filter again.
         core = self.core
         s = core._st[0]
@@ -417,8 +430,7 @@ class Aiding:
             P[3:6, :] = 0.0
             P[:, 3:6] = 0.0
             P[3:6, 3:6] = cov
-        d.rejections_in_row = 0
-        self.counters.gps_resets += 1
+        self.counters.gps_resets += self._counting
 
     def _align_heading(self, v: Float, cov: Float) -> None:
         speed = float(math.hypot(v[0], v[1]))
