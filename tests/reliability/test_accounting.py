@@ -50,7 +50,7 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     pub = node.create_publisher(Imu, "/acc/imu",
                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
     assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30.0), rec.output()
-    ros.spin_for(0.5)
+    ros.spin_for(1.5)  # the recorder's discovery has seen the one publisher (gap tracking on)
     sent = 0
 
     def send(n: int) -> None:
@@ -63,7 +63,7 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
             if sent % 50 == 0:
                 ros.executor.spin_once(timeout_sec=0.0)
 
-    send(200)
+    send(300)  # more than the 200 steps StampGaps learns the period from
     ros.spin_for(1.0)
     os.kill(rec.pid, signal.SIGSTOP)
     try:
@@ -84,6 +84,7 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     assert recorded < sent, "nothing was lost: the test did not overflow the recorder"
     assert recorded + lost == sent, (recorded, lost, sent, text[-1500:])
     assert int(meta["sequence_gaps:/acc/imu"]) + int(meta["lost_dds:/acc/imu"]) == lost
+    assert int(meta["stamp_gaps:/acc/imu"]) == lost  # the stamps say the same
     assert f"LOST /acc/imu {lost}" in text
     assert f"Recorder:     LOST /acc/imu {lost}" in format_info(bag_info(out))  # ins info
     # /diagnostics said so while recording: OK before the loss, WARN with the count since

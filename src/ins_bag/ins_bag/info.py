@@ -44,6 +44,8 @@ class BagInfo:
     #: ``ins record``'s own count of lost messages per topic (its ``ins_recorder`` record);
     #: None when the bag has no such record (another writer, or a recorder that was killed).
     recorder_lost: dict[str, int] | None = None
+    #: messages missing by header stamps per periodic topic (never received, any cause)
+    recorder_stamp_gaps: dict[str, int] | None = None
 
 
 def bag_info(path: str | os.PathLike[str]) -> BagInfo:
@@ -63,23 +65,26 @@ def bag_info(path: str | os.PathLike[str]) -> BagInfo:
             compression=r.compressions(), start_ns=span[0] if span else None,
             end_ns=span[1] if span else None, duration_s=duration,
             messages=sum(counts.values()), topics=topics, metadata=sorted(r.metadata),
-            recorder_lost=_recorder_lost(r.metadata.get("ins_recorder")),
+            recorder_lost=_recorder_counts(r.metadata.get("ins_recorder"),
+                                           ("lost_dds", "sequence_gaps")),
+            recorder_stamp_gaps=_recorder_counts(r.metadata.get("ins_recorder"),
+                                                 ("stamp_gaps",)),
         )
 
 
-def _recorder_lost(records: list[dict[str, str]] | None) -> dict[str, int] | None:
+def _recorder_counts(records: list[dict[str, str]] | None,
+                     kinds: tuple[str, ...]) -> dict[str, int] | None:
     if not records:
         return None
-    rec = records[-1]
-    lost: dict[str, int] = {}
+    out: dict[str, int] = {}
     try:
-        for key, value in rec.items():
+        for key, value in records[-1].items():
             kind, _, topic = key.partition(":")
-            if kind in ("lost_dds", "sequence_gaps") and topic:
-                lost[topic] = lost.get(topic, 0) + int(value)
+            if kind in kinds and topic:
+                out[topic] = out.get(topic, 0) + int(value)
     except ValueError:
         return None
-    return lost
+    return out
 
 
 def _stamp(t_ns: int | None) -> str:
@@ -112,8 +117,12 @@ def format_info(info: BagInfo) -> str:
     ]
     if info.recorder_lost is not None:
         bad = {t: n for t, n in sorted(info.recorder_lost.items()) if n}
+        gaps = {t: n for t, n in sorted((info.recorder_stamp_gaps or {}).items()) if n}
         lines.append("Recorder:     " + ("nothing lost" if not bad else "LOST " + ", ".join(
-            f"{t} {n}" for t, n in bad.items())))
+            f"{t} {n}" for t, n in bad.items())) + ("" if not gaps else
+                                                     "; missing by stamps (never received): "
+                                                     + ", ".join(f"{t} {n}"
+                                                                 for t, n in gaps.items())))
     lines += [
         "Topics:",
     ]

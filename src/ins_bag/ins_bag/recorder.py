@@ -64,9 +64,10 @@ from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ins_bag.errors import BagError, BagWriteError
+from ins_bag.gaps import StampGaps, header_stamps_ns
 from ins_bag.qos import INFINITE_NS, OfferedQos
 from ins_bag.rosmsg import message_class
-from ins_bag.schema import message_definition, normalize_type
+from ins_bag.schema import has_header, message_definition, normalize_type
 from ins_bag.writer import COMPRESSIONS, BagWriter
 from ins_common.errors import ConfigError, InsError
 
@@ -211,6 +212,7 @@ class _TopicStats:
     gaps: int = 0  # messages missing between publication sequence numbers (one publisher)
     last_seq: int | None = None
     single_publisher: bool = False
+    stamps: StampGaps | None = None  # periodic stamped topics: missing for any reason
 
 
 class RecorderNode(Node):
@@ -228,6 +230,9 @@ class RecorderNode(Node):
     single publisher — sequence numbers are per publisher, and a KEEP_LAST reader overwritten
     before it took its samples shows up here, not as an event). They go to ``/diagnostics``
     every second, into the final line and into the bag's ``ins_recorder`` metadata record.
+    Besides, for stamped periodic topics with one publisher, the messages missing by their
+    header stamps (:class:`ins_bag.gaps.StampGaps`: never published or lost upstream, e.g. a
+    node that skipped samples) are reported beside them (``stamp_gaps:<topic>``).
     """
 
     def __init__(self, opts: RecordOptions, writer: BagWriter, **kwargs: Any) -> None:
@@ -315,6 +320,9 @@ class RecorderNode(Node):
         callback: Any = self._callback_for(topic)  # (bytes, MessageInfo): rclpy passes both
         st = self.stats.setdefault(topic, _TopicStats())
         st.last_seq = None
+        if st.stamps is None:
+            with contextlib.suppress(Exception):
+                st.stamps = StampGaps() if has_header(normalize_type(msgtype)) else None
 
         def on_lost(info: Any, st: _TopicStats = st) -> None:
             st.lost += int(info.total_count_change)
@@ -411,6 +419,8 @@ class RecorderNode(Node):
             n += 1
         st.received += n
         self._received[topic] = st.received
+        if n and track and st.stamps is not None:
+            st.stamps.update(header_stamps_ns(datas[-n:]))
         return last
 
     def drain(self) -> None:
@@ -444,7 +454,14 @@ class RecorderNode(Node):
             out[f"received:{topic}"] = str(st.received)
             out[f"lost_dds:{topic}"] = str(st.lost)
             out[f"sequence_gaps:{topic}"] = str(st.gaps)
+            if st.stamps is not None and st.stamps.period_ns > 0:
+                out[f"stamp_gaps:{topic}"] = str(st.stamps.missing)
         return out
+
+    def stamp_gaps(self) -> dict[str, int]:
+        """Per periodic stamped topic, messages missing by their header stamps (any cause)."""
+        return {t: st.stamps.missing for t, st in sorted(self.stats.items())
+                if st.stamps is not None and st.stamps.missing}
 
     def _publish_diagnostics(self) -> None:
         from ins_common.ros.diagnostics import OK, WARN
@@ -460,7 +477,12 @@ class RecorderNode(Node):
             values[f"{topic} received"] = st.received
             if st.lost or st.gaps:
                 values[f"{topic} lost"] = st.lost + st.gaps
-        level, msg = (WARN, f"{lost} message(s) lost") if lost else (OK, "recording")
+            if st.stamps is not None and st.stamps.missing:
+                values[f"{topic} missing by stamps"] = st.stamps.missing
+        upstream = sum(self.stamp_gaps().values())
+        level, msg = ((WARN, f"{lost} message(s) lost") if lost else
+                      (WARN, f"{upstream} message(s) missing by stamps (not published or lost "
+                             "upstream)") if upstream else (OK, "recording"))
         with contextlib.suppress(Exception):
             self._diag.publish(level, msg, values)
 
@@ -719,6 +741,10 @@ def run(args: argparse.Namespace) -> int:
     what = "0 lost" if not lost else "LOST " + ", ".join(
         f"{t} {st.lost + st.gaps}" for t, st in sorted(node.stats.items())
         if st.lost or st.gaps)
+    upstream = node.stamp_gaps() if node is not None else {}
+    if upstream:
+        what += "; missing by stamps (never received): " + ", ".join(
+            f"{t} {n}" for t, n in upstream.items())
     print(f"ins record: wrote {', '.join(str(p) for p in writer.paths)}: "
           f"{writer.message_count} messages on {len(counts)} topics; {what}", file=sys.stderr)
     return 0
