@@ -5,7 +5,8 @@ at 300 Hz with a 1 Hz GPS (σ 1.5 m per axis, velocity σ 0.1 m/s) whose message
 0.1 s after their stamps, as on a live graph, over ``INS_BENCH_SEEDS`` seeds (default 5;
 median of each figure): fused horizontal RMS against the raw fixes' (the baseline, same run),
 the error 10 s and 30 s into a GPS outage (60–90 s), the share of 1 s epochs whose horizontal
-error lies inside the 2σ ellipse, and the core's cost per sample with aiding on (CPU time
+error lies inside the 2σ ellipse, the error without any GPS 30 s and 60 s after the start of
+navigation (the drive starts 5 s after it), and the core's cost per sample with aiding on (CPU time
 including the roll-backs of the late measurements, the Python block loop and the rest
 detector) against the same core with the paper preset (no aiding) on the same data.
 No peer filter (pyins or similar) is run here yet.
@@ -28,13 +29,15 @@ sys.path.insert(0, str(HERE.parent / "tests" / "nav"))
 import navdata  # noqa: E402
 
 
-def _run(seed: int, outage: tuple[float, float] | None, aided: bool = True
-         ) -> tuple[dict[str, float], float]:
+def _run(seed: int, outage: tuple[float, float] | None, aided: bool = True,
+         gps: bool = True) -> tuple[dict[str, float], float]:
     from ins_nav_core.core import NavCore
     from ins_sim.geodesy import geodetic_to_enu
 
     d = navdata.sim_board_imu("drive", 130.0, seed=seed, rest_s=10.0)
     fixes, vels = navdata.gps_measurements(d.truth, d.t_ns, seed=seed, outage_s=outage)
+    if not gps:
+        fixes, vels = [], []
     cfg = navdata.make_aided_config() if aided else navdata.make_config()
     core = NavCore(cfg, navdata.compensation())
     c0 = time.process_time()
@@ -43,20 +46,25 @@ def _run(seed: int, outage: tuple[float, float] | None, aided: bool = True
     cpu_us = (time.process_time() - c0) / len(d.t_ns) * 1e6
     if not aided:
         return {}, cpu_us
-    off = geodetic_to_enu(*core.aiding.datum, navdata.DATUM)
+    off = (geodetic_to_enu(*core.aiding.datum, navdata.DATUM) if core.aiding.datum
+           else np.zeros(3))
     err = out[:, 0:3] + off - d.truth.pos_n_m
     h = np.hypot(err[:, 0], err[:, 1])
     t = d.t_ns * 1e-9
     sel = valid & (t > 20.0)
-    raw = np.array([geodetic_to_enu(f.lat_deg, f.lon_deg, f.alt_m, navdata.DATUM) for f in fixes])
+    raw = np.array([geodetic_to_enu(f.lat_deg, f.lon_deg, f.alt_m, navdata.DATUM)
+                    for f in fixes]).reshape(-1, 3)
     idx = np.searchsorted(d.t_ns, [f.t_ns for f in fixes])
-    raw_h = np.hypot(*(raw[:, :2] - d.truth.pos_n_m[idx, :2]).T)
+    raw_h = np.hypot(*(raw[:, :2] - d.truth.pos_n_m[idx, :2]).T) if len(fixes) else h
     inside = []
     for i in np.flatnonzero(sel)[::300]:
         C = np.array([[cov[i, 0], cov[i, 1]], [cov[i, 6], cov[i, 7]]])
         inside.append(float(err[i, :2] @ np.linalg.solve(C, err[i, :2])) <= 6.18)
     res = {"fused_rms": float(np.sqrt(np.mean(h[sel] ** 2))),
            "raw_rms": float(np.sqrt(np.mean(raw_h ** 2))), "inside": float(np.mean(inside))}
+    nav0 = t[np.argmax(valid)]  # start of navigation
+    for at in (30.0, 60.0):
+        res[f"h{at:.0f}"] = float(h[min(len(h) - 1, round((nav0 + at) * 300))])
     if outage:
         res["out10"] = float(h[round((outage[0] + 10) * 300)])
         res["out30"] = float(h[round(outage[1] * 300) - 1])
@@ -70,6 +78,7 @@ def aiding_drive_gps() -> list[Figure]:
     runs = [_run(s, None) for s in seeds]
     outs = [_run(s, (60.0, 90.0)) for s in seeds]
     plain = [_run(s, None, aided=False)[1] for s in seeds]
+    nogps = [_run(s, None, gps=False) for s in seeds]
     med = lambda k, rs: float(np.median([r[0][k] for r in rs]))  # noqa: E731
     return [
         Figure("fused horizontal RMS (drive, GPS 1 Hz σ 1.5 m)", med("fused_rms", runs), "m",
@@ -80,6 +89,10 @@ def aiding_drive_gps() -> list[Figure]:
         Figure("outage: error 30 s in", med("out30", outs), "m", None, "", "< 15 m"),
         Figure("outage: error 10 s after the GPS returns", med("back10", outs), "m", None, "",
                "< 3 m"),
+        Figure("no GPS, driving: error 30 s after the start of navigation", med("h30", nogps),
+               "m", None, "", "< 3 m"),
+        Figure("no GPS, driving: error 60 s after the start of navigation", med("h60", nogps),
+               "m", None, "", "< 30 m"),
         Figure("core CPU per sample, aiding on (incl. roll-backs)",
                float(np.median([r[1] for r in runs])), "µs", float(np.median(plain)),
                "paper preset, same data", "≤ 15 µs"),

@@ -161,6 +161,13 @@ def replay_throughput() -> list[Figure]:
                               str(Path(tmp) / "out_write.mcap"), "--progress", "never"],
                              capture_output=True, text=True, check=True)
         write_run_s = float(res.stdout.strip().splitlines()[-1].split()[1])
+        # The same bag with the paper preset (no zero-velocity updates, GPS filter steps).
+        preset = str(HERE.parent / "config" / "presets" / "paper.yaml")
+        res = subprocess.run([sys.executable, "-c", code, str(src), "-o",
+                              str(Path(tmp) / "out_paper.mcap"), "--progress", "never",
+                              "--params", preset],
+                             capture_output=True, text=True, check=True)
+        paper_run_s = float(res.stdout.strip().splitlines()[-1].split()[1])
         out = Path(tmp) / "out.mcap"
         with BagReader(out) as r:
             msgs = [(m.topic, m.data, m.log_time_ns) for m in r.messages()]
@@ -190,6 +197,8 @@ def replay_throughput() -> list[Figure]:
         Figure("ins replay (write_many) vs the same with a write per message", n / run_s,
                "samples/s", baseline=n / write_run_s,
                baseline_name="ins replay, BagWriter.write per output message"),
+        Figure("ins replay, defaults (aiding on) vs the paper preset", n / run_s, "samples/s",
+               baseline=n / paper_run_s, baseline_name="ins replay --params paper.yaml"),
         Figure("ins replay incl. start-up (imports, numba cache load)", n / (startup_s + run_s),
                "samples/s"),
         Figure("start-up: imports + numba cache load", startup_s, "s"),
