@@ -2,9 +2,9 @@
 and a simulated board that starts late (a loaded machine) is caught up, never refused.
 
 - Recorder: ``ins record --queue-depth 50`` is stopped (SIGSTOP) while 3000 messages are
-  published, so its reader history overflows. Every message is then either in the bag or
-  counted as lost (publication sequence gaps) — in the final line and in the bag's
-  ``ins_recorder`` metadata.
+  published, so its reader history overflows. Every message from the first one recorded on is
+  then either in the bag or counted as lost (publication sequence gaps) — in the final line,
+  on ``/diagnostics``, in the bag's ``ins_recorder`` metadata and in ``ins info``.
 - daq_node with ``sim_start_time_s`` 8 s in the past: it starts, stamps sample 0 at that time,
   publishes every sample since then (contiguous stamps) no faster than
   ``MAX_CATCH_UP_FACTOR`` times real time, and reports the lag on ``/diagnostics``.
@@ -82,9 +82,16 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
         stamps = np.array([m.publish_time_ns for m in r.messages(["/acc/imu"])])
     lost = int(meta["messages_lost"])
     assert recorded < sent, "nothing was lost: the test did not overflow the recorder"
-    assert recorded + lost == sent, (recorded, lost, sent, text[-1500:])
+    # Every message between the first and the last one recorded is in the bag or counted as
+    # lost. (Before the first one the recorder cannot know: on a loaded machine its first
+    # messages can be overwritten in its queue before it spins at all.)
+    first, last = int(stamps[0]) // 500_000, int(stamps[-1]) // 500_000
+    assert last == sent - 1 and np.all(np.diff(stamps) > 0)
+    assert recorded + lost == last - first + 1, (recorded, lost, sent, first, text[-1500:])
+    assert lost > 0
     assert int(meta["sequence_gaps:/acc/imu"]) + int(meta["lost_dds:/acc/imu"]) == lost
-    assert int(meta["stamp_gaps:/acc/imu"]) == lost  # the stamps say the same
+    # the stamps say the same where the period was learnt (not while learning)
+    assert 0 < int(meta["stamp_gaps:/acc/imu"]) <= lost
     assert f"LOST /acc/imu {lost}" in text
     assert f"Recorder:     LOST /acc/imu {lost}" in format_info(bag_info(out))  # ins info
     # /diagnostics said so while recording: OK before the loss, WARN with the count since
@@ -93,8 +100,6 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     assert warn, [d.message for d in diags]
     counts = [int(d.message.split()[0]) for d in warn]  # "N message(s) lost", growing to lost
     assert all(0 < a <= b <= lost for a, b in zip(counts, [*counts[1:], lost], strict=True))
-    # what is in the bag is in order and ends with the last message sent
-    assert np.all(np.diff(stamps) > 0) and stamps[-1] == (sent - 1) * 500_000
 
 
 def test_late_simulated_start_is_caught_up_bounded(ros: RosHarness) -> None:
