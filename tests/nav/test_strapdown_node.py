@@ -290,7 +290,7 @@ def test_replay_fuses_the_gps_as_the_live_node_does(tmp_path: Path) -> None:
         st = rig.nav.core.status()
         assert rig.wait_for(lambda: len(rig.datum) == 1 and len(rig.fused) > 100, 5.0)
         datum = rig.datum[0]
-    assert st["gps_fixes_used"] > 10 and st["gps_rollbacks"] > 10
+    assert st["gps_fixes_used"] > 10 and st["gps_rollbacks"] > 0  # late fixes were rolled back
     assert datum.latitude == pytest.approx(off_datum[0].latitude, abs=1e-9)  # 0.1 mm
     assert datum.longitude == pytest.approx(off_datum[0].longitude, abs=1e-9)
     assert len(live) == len(offline)

@@ -29,8 +29,8 @@ from numpy.typing import NDArray
 from ins_nav_core.state import view_covariance, view_solution
 
 __all__ = [
-    "DecodedImu", "DecodedTemperature", "Encoder", "decode_imu", "decode_temperature",
-    "padding_mask",
+    "DecodedImu", "DecodedTemperature", "Encoder", "decode_imu", "decode_imu_any",
+    "decode_temperature", "decode_temperature_any", "padding_mask",
 ]
 
 _LE = b"\x00\x01\x00\x00"
@@ -308,3 +308,40 @@ class Encoder:
         self._stamp(rec, t_ns)
         rec["vector"] = view_solution(out)["euler_rad"]
         return _split(raw, self._att.size)
+
+
+def decode_imu_any(datas: Sequence[bytes]) -> DecodedImu:
+    """:func:`decode_imu`, or rclpy's deserialisation for what it does not read (big-endian
+    CDR); rclpy is imported only then."""
+    try:
+        return decode_imu(datas)
+    except ValueError:
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import Imu
+
+        msgs = [deserialize_message(d, Imu) for d in datas]
+        frames = sorted({m.header.frame_id for m in msgs})
+        return DecodedImu(
+            np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                      for m in msgs], dtype=np.int64),
+            np.array([[m.linear_acceleration.x, m.linear_acceleration.y,
+                       m.linear_acceleration.z, m.angular_velocity.x,
+                       m.angular_velocity.y, m.angular_velocity.z] for m in msgs],
+                     dtype=np.float64).reshape(-1, 6),
+            np.array([frames.index(m.header.frame_id) for m in msgs], dtype=np.intp),
+            frames)
+
+
+def decode_temperature_any(datas: Sequence[bytes]) -> DecodedTemperature:
+    """:func:`decode_temperature` with the same rclpy fallback."""
+    try:
+        return decode_temperature(datas)
+    except ValueError:
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import Temperature
+
+        msgs = [deserialize_message(d, Temperature) for d in datas]
+        return DecodedTemperature(
+            np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                      for m in msgs], dtype=np.int64),
+            np.array([float(m.temperature) for m in msgs], dtype=np.float64))

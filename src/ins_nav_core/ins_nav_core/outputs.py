@@ -20,7 +20,27 @@ from ins_nav_core import cdr
 from ins_nav_core.core import NavBlock
 from ins_nav_core.gps_msgs import FusedFixes, to_navsatfix
 
-__all__ = ["Encoded", "OutputStage"]
+__all__ = ["Encoded", "FrameTable", "OutputStage"]
+
+
+class FrameTable:
+    """Input frame ids as small integers (the tags the hold carries per sample)."""
+
+    def __init__(self) -> None:
+        self.names: list[str] = []
+        self._ids: dict[str, int] = {}
+
+    def tags(self, dec: cdr.DecodedImu) -> NDArray[np.int64]:
+        """The frame number of each decoded sample."""
+        ids = []
+        for name in dec.frames:
+            if name not in self._ids:
+                self._ids[name] = len(self.names)
+                self.names.append(name)
+            ids.append(self._ids[name])
+        if not ids:
+            return np.zeros(len(dec.t_ns), dtype=np.int64)
+        return np.asarray(ids, dtype=np.int64)[dec.frame]
 
 
 @dataclass(frozen=True, slots=True)

@@ -41,7 +41,7 @@ from ins_nav_core import cdr
 from ins_nav_core.core import NavCore
 from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
-from ins_nav_core.outputs import OutputStage
+from ins_nav_core.outputs import FrameTable, OutputStage
 from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 
 __all__ = ["add_arguments", "load_params", "run"]
@@ -87,8 +87,7 @@ class _Replayer:
         self.hold = TemperatureHold(core, float(params["temperature_sync_wait_s"]))
         self.out = OutputStage(ODOM_FRAME, BASE_FRAME, int(params["publish_every"]),
                                float(params["fix_rate_hz"]))
-        self.frame_names: list[str] = []
-        self.frame_ids: dict[str, int] = {}
+        self.frames = FrameTable()
         # per input sample (tag = its number): log time and frame id, kept while it may be held
         self.base = 0
         self.lt: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
@@ -99,40 +98,6 @@ class _Replayer:
         self.gps_bad = 0
         self.last_gps_error = ""
 
-    @staticmethod
-    def _decode_imu(datas: list[bytes]) -> cdr.DecodedImu:
-        try:
-            return cdr.decode_imu(datas)
-        except ValueError:
-            from rclpy.serialization import deserialize_message
-            from sensor_msgs.msg import Imu
-
-            msgs = [deserialize_message(d, Imu) for d in datas]
-            frames = sorted({m.header.frame_id for m in msgs})
-            return cdr.DecodedImu(
-                np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-                          for m in msgs], dtype=np.int64),
-                np.array([[m.linear_acceleration.x, m.linear_acceleration.y,
-                           m.linear_acceleration.z, m.angular_velocity.x,
-                           m.angular_velocity.y, m.angular_velocity.z] for m in msgs],
-                         dtype=np.float64).reshape(-1, 6),
-                np.array([frames.index(m.header.frame_id) for m in msgs], dtype=np.intp),
-                frames)
-
-    @staticmethod
-    def _decode_temperature(datas: list[bytes]) -> cdr.DecodedTemperature:
-        try:
-            return cdr.decode_temperature(datas)
-        except ValueError:
-            from rclpy.serialization import deserialize_message
-            from sensor_msgs.msg import Temperature
-
-            msgs = [deserialize_message(d, Temperature) for d in datas]
-            return cdr.DecodedTemperature(
-                np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-                          for m in msgs], dtype=np.int64),
-                np.array([float(m.temperature) for m in msgs], dtype=np.float64))
-
     def process(self, batch: list[BagMessage], final: bool = False) -> int:
         """Navigate and write one batch (in log-time order); returns the solutions written."""
         if not batch:
@@ -142,9 +107,9 @@ class _Replayer:
                           for m in batch], dtype=np.int8)
         lt = np.array([m.log_time_ns for m in batch], dtype=np.int64)
         imu_pos = np.flatnonzero(kinds == _IMU)
-        dimu = self._decode_imu([batch[i].data for i in imu_pos.tolist()])
-        temp = self._decode_temperature([batch[i].data
-                                         for i in np.flatnonzero(kinds == _TEMP).tolist()])
+        dimu = cdr.decode_imu_any([batch[i].data for i in imu_pos.tolist()])
+        temp = cdr.decode_temperature_any([batch[i].data
+                                           for i in np.flatnonzero(kinds == _TEMP).tolist()])
         first_tag = self._remember(lt[imu_pos], dimu)
         n = 0
         i_imu, i_temp = 0, 0
@@ -171,14 +136,7 @@ class _Replayer:
 
     def _remember(self, lt: NDArray[np.int64], dimu: cdr.DecodedImu) -> int:
         """Keep log time and frame of the batch's IMU samples; returns the first one's tag."""
-        ids = []
-        for name in dimu.frames:
-            if name not in self.frame_ids:
-                self.frame_ids[name] = len(self.frame_names)
-                self.frame_names.append(name)
-            ids.append(self.frame_ids[name])
-        fr = (np.asarray(ids, dtype=np.int64)[dimu.frame] if ids
-              else np.zeros(len(lt), dtype=np.int64))
+        fr = self.frames.tags(dimu)
         first = self.base + len(self.lt)
         held = self.hold.held
         keep = min(held, len(self.lt))  # held samples are the newest ones
@@ -191,7 +149,7 @@ class _Replayer:
         m = 0
         for tags, blk in self.hold.release(now_ns):
             rows = tags - self.base
-            enc = self.out.encode(blk, [self.frame_names[f] for f in self.fr[rows].tolist()])
+            enc = self.out.encode(blk, [self.frames.names[f] for f in self.fr[rows].tolist()])
             c = len(enc.odom)
             if c:
                 lt = self.lt[rows[enc.index]]

@@ -32,7 +32,6 @@ from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from sensor_msgs.msg import Imu, NavSatFix, Temperature
 from std_srvs.srv import SetBool, Trigger
@@ -42,13 +41,13 @@ from ins_common.ros.diagnostics import OK, WARN, DiagnosticsPublisher
 from ins_common.ros.params import declare_parameters
 from ins_common.ros.qos import best_effort, latched, reliable
 from ins_common.ros.runner import run_node
-from ins_common.ros.stamps import ns_to_stamp, stamp_to_ns
+from ins_common.ros.stamps import ns_to_stamp
 from ins_common.ros.take import take_waiting
 from ins_nav_core import cdr
 from ins_nav_core.core import NavBlock, NavOutput, NavPhase
 from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
-from ins_nav_core.outputs import OutputStage
+from ins_nav_core.outputs import FrameTable, OutputStage
 from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 from ins_nav_core.step import warm_up
 
@@ -114,8 +113,7 @@ class StrapdownNode(Node):
         self._out = OutputStage(ODOM_FRAME, BASE_FRAME, int(p["publish_every"]),
                                 float(p["fix_rate_hz"]))
         self._hold = TemperatureHold(self.core, float(p["temperature_sync_wait_s"]))
-        self._frames: dict[str, int] = {}
-        self._frame_names: list[str] = []
+        self._frames = FrameTable()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         warm_up()  # compile or load the compiled loop now, not on the first sample
         depth = int(p["queue_depth"])
@@ -185,26 +183,8 @@ class StrapdownNode(Node):
         self._process_imu(datas, self._decode_temperatures(temps) if temps else [])
 
     def _process_imu(self, datas: list[bytes], temps: list[tuple[int, float]]) -> None:
-        try:
-            dec = cdr.decode_imu(datas)
-        except ValueError:  # not little-endian CDR: rclpy decodes it
-            msgs = [deserialize_message(d, Imu) for d in datas]
-            frames = sorted({m.header.frame_id for m in msgs})
-            dec = cdr.DecodedImu(
-                np.array([stamp_to_ns(m.header.stamp) for m in msgs], dtype=np.int64),
-                np.array([[m.linear_acceleration.x, m.linear_acceleration.y,
-                           m.linear_acceleration.z, m.angular_velocity.x,
-                           m.angular_velocity.y, m.angular_velocity.z] for m in msgs]),
-                np.array([frames.index(m.header.frame_id) for m in msgs], dtype=np.intp),
-                frames)
-        ids = []
-        for name in dec.frames:
-            if name not in self._frames:
-                self._frames[name] = len(self._frame_names)
-                self._frame_names.append(name)
-            ids.append(self._frames[name])
-        tags = np.asarray(ids, dtype=np.int64)[dec.frame] if len(ids) else \
-            np.zeros(len(dec.t_ns), dtype=np.int64)
+        dec = cdr.decode_imu_any(datas)
+        tags = self._frames.tags(dec)
         now = self._steady.now().nanoseconds
         with self._lock:
             self._last_sample_wall = time.monotonic()
@@ -228,7 +208,7 @@ class StrapdownNode(Node):
             self._publish(tags, blk)
 
     def _publish(self, tags: np.ndarray, blk: NavBlock) -> None:
-        names = self._frame_names
+        names = self._frames.names
         enc = self._out.encode(blk, [names[f] for f in tags.tolist()])
         for i in range(len(enc.odom)):
             self.pub_odom.publish(enc.odom[i])
@@ -260,12 +240,8 @@ class StrapdownNode(Node):
 
     @staticmethod
     def _decode_temperatures(datas: list[bytes]) -> list[tuple[int, float]]:
-        try:
-            dec = cdr.decode_temperature(datas)
-            return list(zip(dec.t_ns.tolist(), dec.temp_c.tolist(), strict=True))
-        except ValueError:
-            msgs = [deserialize_message(d, Temperature) for d in datas]
-            return [(stamp_to_ns(m.header.stamp), float(m.temperature)) for m in msgs]
+        dec = cdr.decode_temperature_any(datas)
+        return list(zip(dec.t_ns.tolist(), dec.temp_c.tolist(), strict=True))
 
     def _publish_diagnostics(self) -> None:
         with self._lock:
