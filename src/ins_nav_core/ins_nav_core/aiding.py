@@ -138,6 +138,14 @@ class Aiding:
             lon = float(np.mean([f.lon_deg for f in self._init_fixes]))
             alt = float(np.mean([f.alt_m for f in self._init_fixes]))
             self.datum = (lat, lon, alt)
+            # The datum is a mean of N noisy fixes: where the board is relative to it is
+            # known to the fixes' covariance / N, not to init_pos_stddev_m (the GPS can only
+            # pull the solution onto the truth if the covariance admits the datum's error).
+            covs = [self._fix_cov(f) for f in self._init_fixes]
+            P = self.core.errors.P
+            P[0:3, :] = 0.0
+            P[:, 0:3] = 0.0
+            P[0:3, 0:3] = np.mean(covs, axis=0) / len(covs)
         self._init_fixes = []
         self._set_allowed()
 
@@ -364,11 +372,7 @@ class Aiding:
             lat, lon, alt = enu_to_geodetic(-pred, (fix.lat_deg, fix.lon_deg, fix.alt_m))
             self.datum = (float(lat), float(lon), float(alt))
         z = geodetic_to_enu(fix.lat_deg, fix.lon_deg, fix.alt_m, self.datum)
-        cov = np.asarray(fix.cov_enu_m2, dtype=np.float64).reshape(3, 3)
-        if fix.cov_type == COV_UNKNOWN:
-            cov = np.eye(3) * self.config.gps_unknown_sigma_m ** 2
-        elif fix.cov_type != COV_KNOWN:
-            cov = np.diag(np.diag(cov))
+        cov = self._fix_cov(fix)
         H = np.zeros((3, 15))
         H[:, 0:3] = np.eye(3)
         H[:, 3:6] = dt * np.eye(3)
@@ -378,6 +382,16 @@ class Aiding:
             self.counters.fixes_used += self._counting
         else:
             self._rejected(z - cl, None, cov)
+
+    def _fix_cov(self, fix: GpsFix) -> Float:
+        """ENU covariance of a fix: as given (KNOWN), its diagonal (DIAGONAL_KNOWN,
+        APPROXIMATED), or ``gps_unknown_sigma_m`` (UNKNOWN)."""
+        cov = np.asarray(fix.cov_enu_m2, dtype=np.float64).reshape(3, 3)
+        if fix.cov_type == COV_UNKNOWN:
+            return np.eye(3) * self.config.gps_unknown_sigma_m ** 2
+        if fix.cov_type != COV_KNOWN:
+            return np.diag(np.diag(cov))
+        return cov
 
     def _apply_velocity(self, t_m: int, vel: GpsVelocity) -> None:
         core = self.core
