@@ -58,6 +58,7 @@ from typing import Any
 import yaml
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
@@ -70,6 +71,7 @@ from ins_bag.rosmsg import message_class
 from ins_bag.schema import has_header, message_definition, normalize_type
 from ins_bag.writer import COMPRESSIONS, BagWriter
 from ins_common.errors import ConfigError, InsError
+from ins_common.ros.take import take_waiting_with_info
 
 __all__ = ["RecordOptions", "RecorderNode", "add_arguments", "load_metadata_file",
            "metadata_from_yaml_text", "run"]
@@ -397,9 +399,8 @@ class RecorderNode(Node):
                 if sub is None or n >= _DRAIN_MAX:
                     break
                 try:
-                    with sub.handle:
-                        got = sub.handle.take_message(sub.msg_type, True)
-                except Exception:  # destroyed (re-created subscription, shutdown)
+                    got = take_waiting_with_info(sub)
+                except InvalidHandle:  # destroyed (a re-created subscription, shutdown)
                     break
                 if got is None:
                     break

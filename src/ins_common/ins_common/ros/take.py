@@ -12,11 +12,18 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["take_waiting"]
+__all__ = ["take_waiting", "take_waiting_with_info"]
 
 
 def take_waiting(sub: Any) -> Any | None:
     """The next message already queued for ``sub`` (bytes for a raw subscription), or None."""
+    got = take_waiting_with_info(sub)
+    return None if got is None else got[0]
+
+
+def take_waiting_with_info(sub: Any) -> tuple[Any, dict[str, Any]] | None:
+    """The next queued message with its message info (``received_timestamp``,
+    ``publication_sequence_number``, … as rclpy passes to a two-argument callback), or None."""
     with sub.handle:
         got = sub.handle.take_message(sub.msg_type, sub.raw)
-    return None if got is None else got[0]
+    return None if got is None else (got[0], got[1])
