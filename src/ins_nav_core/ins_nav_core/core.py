@@ -42,10 +42,8 @@ Units: SI, stamps in integer nanoseconds; vectors in ``imu_link`` (``_b``) or EN
 
 from __future__ import annotations
 
-import bisect
 import enum
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,102 +51,24 @@ from numpy.typing import NDArray
 from ins_nav_core import step as _step
 from ins_nav_core.aiding import Aiding, GpsFix, GpsVelocity
 from ins_nav_core.alignment import AlignmentResult, AlignmentWindow
-from ins_nav_core.attitude import Mat3, Quat, quat_to_matrix
+from ins_nav_core.attitude import Mat3, quat_to_matrix
+from ins_nav_core.blocks import NavBlock, NavCounters, NavOutput
 from ins_nav_core.compensation import CompensationModel, TemperatureTracker
 from ins_nav_core.errors_model import ErrorModel
 from ins_nav_core.mechanisation import Mechanisation, make_mechanisation
 from ins_nav_core.params import NavConfig
 from ins_nav_core.righting import Righting
-from ins_nav_core.state import (
-    N_COVARIANCE,
-    N_SOLUTION,
-    new_config,
-    new_state,
-    view_covariance,
-    view_solution,
-)
+from ins_nav_core.state import N_COVARIANCE, N_SOLUTION, new_config, new_state
+from ins_nav_core.temperatures import TemperatureInputs
 
 __all__ = ["NavBlock", "NavConfig", "NavCore", "NavCounters", "NavOutput", "NavPhase"]
 
-_PENDING_MAX = 100_000  # queued temperatures at most (a stream far ahead of the IMU stamps)
 
 
 class NavPhase(enum.Enum):
     WAITING = "waiting for initialisation"
     INITIALISING = "initialising"
     NAVIGATING = "navigating"
-
-
-@dataclass(frozen=True, slots=True)
-class NavOutput:
-    """The solution at one IMU sample (what ins/odom, imu/data and ins/attitude carry)."""
-
-    t_ns: int
-    pos_n_m: tuple[float, float, float]
-    vel_n_m_s: tuple[float, float, float]
-    vel_b_m_s: tuple[float, float, float]
-    quat_nb: Quat
-    euler_rad: tuple[float, float, float]
-    rate_b_rad_s: tuple[float, float, float]
-    accel_b_m_s2: tuple[float, float, float]
-    pose_cov: list[float]
-    twist_cov: list[float]
-    attitude_cov: list[float]
-    rate_cov: list[float]
-    accel_cov: list[float]
-
-
-@dataclass(frozen=True, slots=True)
-class NavBlock:
-    """Solutions of a block of samples (:meth:`NavCore.add_imu_block`), row ``i`` for input ``i``.
-
-    ``valid[i]`` is False where the sample gave no solution (initialising, rejected). ``out``
-    (N, 22) and ``cov`` (N, 83) are float rows in the layouts :data:`ins_nav_core.state.SOLUTION`
-    and :data:`~ins_nav_core.state.COVARIANCE`; :attr:`solution` and :attr:`covariance` are the
-    same rows with named fields (``blk.solution["quat_nb"]``).
-    """
-
-    t_ns: NDArray[np.int64]
-    valid: NDArray[np.bool_]
-    out: NDArray[np.float64]
-    cov: NDArray[np.float64]
-
-    @property
-    def solution(self) -> NDArray[np.void]:
-        return view_solution(self.out)
-
-    @property
-    def covariance(self) -> NDArray[np.void]:
-        return view_covariance(self.cov)
-
-    def output(self, i: int) -> NavOutput:
-        """Row ``i`` as a :class:`NavOutput` (only where ``valid[i]``)."""
-        o = self.out[i].tolist()
-        c = self.cov[i].tolist()
-        rv, av = c[81], c[82]
-        return NavOutput(
-            int(self.t_ns[i]), (o[0], o[1], o[2]), (o[3], o[4], o[5]), (o[6], o[7], o[8]),
-            (o[9], o[10], o[11], o[12]), (o[13], o[14], o[15]), (o[16], o[17], o[18]),
-            (o[19], o[20], o[21]), c[0:36], c[36:72], c[72:81],
-            [rv, 0.0, 0.0, 0.0, rv, 0.0, 0.0, 0.0, rv],
-            [av, 0.0, 0.0, 0.0, av, 0.0, 0.0, 0.0, av],
-        )
-
-    def outputs(self) -> list[NavOutput]:
-        return [self.output(i) for i in np.flatnonzero(self.valid).tolist()]
-
-
-@dataclass
-class NavCounters:
-    samples: int = 0
-    outputs: int = 0
-    rejected_nonfinite: int = 0
-    rejected_duplicate: int = 0
-    resets_gap: int = 0
-    resets_backwards: int = 0
-    initialisations: int = 0
-    init_failures: int = 0
-    temperature_rejected: int = 0
 
 
 def _config_record(config: NavConfig, psi0: float) -> NDArray[np.void]:
@@ -175,8 +95,11 @@ def _config_record(config: NavConfig, psi0: float) -> NDArray[np.void]:
     return a
 
 
-class NavCore:
+class NavCore(TemperatureInputs):
     """Streaming strapdown navigation: feed samples in stamp order, get a solution per sample."""
+
+    def _navigating(self) -> bool:
+        return self.phase is NavPhase.NAVIGATING
 
     def __init__(self, config: NavConfig, compensation: CompensationModel | None = None) -> None:
         self.config = config
@@ -238,88 +161,6 @@ class NavCore:
         self.aiding.add_velocity(vel)
 
     # ------------------------------------------------------------------ inputs
-    def add_temperature(self, t_ns: int, temp_c: float) -> None:
-        """Queue a temperature sample: it applies from the first IMU sample with stamp ≥ t_ns."""
-        if not math.isfinite(temp_c):
-            self.counters.temperature_rejected += 1
-            return
-        t_ns = int(t_ns)
-        pend = self._temp_pending
-        if not pend or t_ns >= pend[-1][0]:
-            pend.append((t_ns, temp_c))
-        else:
-            bisect.insort(pend, (t_ns, temp_c))
-        if self._temp_newest_ns is None or t_ns > self._temp_newest_ns:
-            self._temp_newest_ns = t_ns
-        if len(pend) > _PENDING_MAX:
-            self._apply_temperature(*pend.pop(0))
-
-    @property
-    def temperature_newest_ns(self) -> int | None:
-        """The newest temperature stamp handed in since the last backward jump (or None)."""
-        return self._temp_newest_ns
-
-    def temperature_ready_count(self, t_ns: NDArray[np.int64]) -> int:
-        """How many leading samples of ``t_ns`` (the next IMU stamps, in order) already have
-        every temperature of stamp ≤ theirs handed in, judged by the newest temperature stamp of
-        their epoch (after a backward jump: of the temperatures queued at stamps before it)."""
-        n = len(t_ns)
-        prev = self._t_prev_ns
-        newest = self._temp_newest_ns
-        start = 0
-        while start < n:
-            t0 = int(t_ns[start])
-            if prev is not None and t0 < prev:  # a new epoch starts here
-                cand = [t for t, _ in self._temp_pending if t <= prev]
-                newest = max(cand) if cand else None
-            seg = t_ns[start:]
-            back = np.flatnonzero(seg[1:] < seg[:-1])
-            end = n if len(back) == 0 else start + int(back[0]) + 1
-            if newest is None:
-                return start
-            ok = t_ns[start:end] <= newest
-            if not ok.all():
-                return start + int(np.argmin(ok))
-            prev = int(t_ns[end - 1])
-            start = end
-        return n
-
-    def _apply_temperatures(self, upto_ns: int) -> None:
-        pend = self._temp_pending
-        k = 0
-        while k < len(pend) and pend[k][0] <= upto_ns:
-            k += 1
-        done, self._temp_pending = pend[:k], pend[k:]
-        for t, c in done:
-            self._apply_temperature(t, c)
-        if done and self._aid and self.phase is NavPhase.NAVIGATING:
-            self.aiding.note_temperature(upto_ns)  # they apply from the sample at upto_ns
-
-    def _temperature_epoch(self, t_prev_ns: int) -> None:
-        """The IMU stamps jumped back from ``t_prev_ns``: the temperature history restarts;
-        queued temperatures stamped after ``t_prev_ns`` belong to the old pass and are dropped,
-        those before it (handed in ahead of the jump) to the new one."""
-        self.temperature.reset()
-        self._st[0]["has_temp"] = 0
-        self._temp_pending = [p for p in self._temp_pending if p[0] <= t_prev_ns]
-        self._temp_newest_ns = self._temp_pending[-1][0] if self._temp_pending else None
-
-    def _apply_temperature(self, t_ns: int, temp_c: float) -> None:
-        if not self.temperature.update(t_ns, temp_c):
-            self.counters.temperature_rejected += 1
-            return
-        s = self._st[0]
-        s["t_temp_ns"] = t_ns
-        s["has_temp"] = 1
-        if self._comp_ref is not None and self.comp_model is not None:
-            b = self.temperature.biases(self.comp_model)
-            r = self._comp_ref
-            s["comp"] = [b[i] - r[i] for i in range(6)]
-
-    def temperature_ok(self, t_ns: int) -> bool:
-        tt = self.temperature.t_ns
-        return tt is not None and abs(t_ns - tt) * 1e-9 <= self.config.temperature_timeout_s
-
     def add_imu(
         self, t_ns: int, ax: float, ay: float, az: float, wx: float, wy: float, wz: float
     ) -> NavOutput | None:
