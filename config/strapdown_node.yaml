@@ -73,6 +73,18 @@
     # A gap between IMU stamps above this resets the navigation and re-initialises, s,
     # range 0.01 .. 60.
     gap_threshold_s: 0.5
+    # Plausibility of the inputs: a sample with an accelerometer reading above this (any axis)
+    # is refused and counted, never integrated, m/s², range 1 .. 10000 (ADXL210: ±10 g = 98).
+    plausible_accel_m_s2: 100.0
+    # The same for the gyros, rad/s, range 0.1 .. 1000 (ENC03: ±300 °/s = 5.2 rad/s).
+    plausible_rate_rad_s: 10.0
+    # Temperatures below this are refused and counted, °C, range -273 .. 1000.
+    plausible_temperature_min_c: -40.0
+    # Temperatures above this are refused and counted, °C, range -273 .. 1000.
+    plausible_temperature_max_c: 85.0
+    # A temperature that moved faster than this from the last accepted one (plus 0.5 °C for
+    # the channel's steps) is refused: a glitch is refused while it lasts, °C/s, 0 .. 1000.
+    plausible_temperature_rate_c_s: 1.0
     # Euler mode: above this |pitch| the node reports the singularity and steps on a
     # quaternion, degrees, range 45 .. 89.9.
     singular_pitch_deg: 85.0

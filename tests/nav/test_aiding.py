@@ -208,3 +208,30 @@ def test_a_far_off_overconfident_velocity_is_reset_by_consistent_gps_velocities(
     assert a.counters.fixes_used >= 5
     assert a.counters.rejected_innovation >= 5 and a.counters.gps_resets == 1
     assert np.linalg.norm(core.vel_enu_m_s) < 0.2
+
+
+def test_absurd_sensor_values_are_refused_and_counted_never_integrated() -> None:
+    """One accelerometer sample of 1e30, ten temperatures of 1e30, a 33 ms glitch to 150 °C:
+    refused and counted; the solution stays finite and where it was; ins/reset clears the
+    temperature history."""
+    d = sim_board_imu("static_level", 20.0, seed=8)
+    assert d.temp_c is not None
+    imu = np.hstack([d.accel, d.rate])
+    imu[3000, 0] = 1e30
+    imu[3300, 4] = -1e6
+    temp = d.temp_c.copy()
+    temp[3600:3610] = 1e30
+    temp[4200:4210] = 150.0  # 33 ms at 300 Hz
+    core = NavCore(make_aided_config(), compensation())
+    for s in range(0, len(d.t_ns), 30):
+        e = s + 30
+        for j in range(s, e):
+            core.add_temperature(int(d.t_ns[j]), float(temp[j]))
+        b = core.add_imu_block(d.t_ns[s:e], imu[s:e])
+        assert np.isfinite(b.out[b.valid]).all()
+    c = core.counters
+    assert c.rejected_implausible == 2 and c.temperature_rejected == 20
+    assert np.linalg.norm(core.pos_enu_m) < 0.5 and np.linalg.norm(core.vel_enu_m_s) < 0.05
+    assert abs(core.temperature.latest_c - 25.0) < 2.0
+    core.reset()
+    assert not core.temperature.valid

@@ -275,14 +275,18 @@ def test_replay_fuses_the_gps_as_the_live_node_does(tmp_path: Path) -> None:
                   for k, v in zip(late, vm, strict=True)])
     ap = argparse.ArgumentParser()
     replay.add_arguments(ap)
+    # Compensation off: live, a temperature may apply a sample earlier or later than in the
+    # bag (two topics), and the filter's discrete decisions (gate, rest detector) can turn such
+    # µ-differences into centimetres; with it on, the arrival independence is shown in the core
+    # (test_aiding). Here the GPS messages are what arrives late.
     assert replay.run(ap.parse_args([str(bag_in), "-o", str(bag_out), "--progress",
-                                     "never"])) == 0
+                                     "never", "--set", "compensation=false"])) == 0
     with BagReader(bag_out) as r:
         offline = [deserialize_message(m.data, Odometry) for m in r.messages(["/ins/odom"])]
         off_fix = [deserialize_message(m.data, NavSatFix) for m in r.messages(["/ins/fix"])]
         off_datum = [deserialize_message(m.data, NavSatFix) for m in r.messages(["/ins/datum"])]
     assert len(off_fix) > 100 and len(off_datum) == 1
-    with node_rig() as rig:
+    with node_rig(compensation=False) as rig:
         rig.publish(t, d.accel, d.rate, d.temp_c, realtime=True,
                     gps=[(k, f, v) for k, f, v in zip(late, fm, vm, strict=True)])
         assert rig.wait_for(lambda: len(rig.odom) >= len(offline), 10.0)
@@ -291,8 +295,8 @@ def test_replay_fuses_the_gps_as_the_live_node_does(tmp_path: Path) -> None:
         assert rig.wait_for(lambda: len(rig.datum) == 1 and len(rig.fused) > 100, 5.0)
         datum = rig.datum[0]
     assert st["gps_fixes_used"] > 10 and st["gps_rollbacks"] > 0  # late fixes were rolled back
-    assert datum.latitude == pytest.approx(off_datum[0].latitude, abs=1e-9)  # 0.1 mm
-    assert datum.longitude == pytest.approx(off_datum[0].longitude, abs=1e-9)
+    assert datum.latitude == pytest.approx(off_datum[0].latitude, abs=1e-11)
+    assert datum.longitude == pytest.approx(off_datum[0].longitude, abs=1e-11)
     assert len(live) == len(offline)
     stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in live]) - off
     phase = np.mod(stamps * 1e-9, 1.0)  # the fixes are stamped on whole seconds
@@ -300,4 +304,4 @@ def test_replay_fuses_the_gps_as_the_live_node_does(tmp_path: Path) -> None:
     lp = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in live])[sel]
     op = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in offline])[sel]
     assert sel.sum() > 2000
-    assert np.abs(lp - op).max() < 1e-3
+    assert np.abs(lp - op).max() < 1e-6

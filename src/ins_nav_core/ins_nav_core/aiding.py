@@ -95,6 +95,12 @@ class _Dynamic:
         return c
 
 
+def _order(item: tuple[int, int, Any]) -> tuple[int, int, int]:
+    """Measurements apply by stamp; at one stamp the fix before the velocity, whatever order
+    they arrived in (then arrival), so the solution does not depend on the arrival order."""
+    return item[0], 0 if isinstance(item[2], GpsFix) else 1, item[1]
+
+
 def _skew(v: Float) -> Float:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
@@ -199,7 +205,8 @@ class Aiding:
         if core.phase is not NavPhase.NAVIGATING or t_last is None:
             self.counters.rejected_not_navigating += 1
             return
-        if t_ns > t_last + self.config.gps_max_future_s * 1e9:
+        newest = max(t_last, core.t_received_ns or t_last)  # received, maybe not navigated
+        if t_ns > newest + self.config.gps_max_future_s * 1e9:
             self.counters.rejected_future += 1
             return
         oldest = self._snaps[0][0] if self._snaps else t_last
@@ -209,7 +216,7 @@ class Aiding:
         self._seq += 1
         item = (int(t_ns), self._seq, m)
         self._queue.append(item)
-        self._queue.sort(key=lambda x: (x[0], x[1]))
+        self._queue.sort(key=_order)
         if t_ns <= t_last:  # late: roll back before the next samples (once for all late ones)
             self._rollback_to = t_ns if self._rollback_to is None else min(self._rollback_to,
                                                                             t_ns)
@@ -508,7 +515,7 @@ class Aiding:
             core._st[0][f] = v
         core.errors.P[:] = P
         self.dyn = dyn.copy()
-        self._queue = sorted(self._queue + redo, key=lambda x: (x[0], x[1]))
+        self._queue = sorted(self._queue + redo, key=_order)
         self._applied = list(applied_then)
         self._snaps = self._snaps[:k]
         self._hist_t = [t_all[~sel]] if (~sel).any() else []

@@ -78,6 +78,7 @@ class NavCounters:
     samples: int = 0
     outputs: int = 0
     rejected_nonfinite: int = 0
+    rejected_implausible: int = 0  # outside the plausible_* ranges
     rejected_duplicate: int = 0
     resets_gap: int = 0
     resets_backwards: int = 0

@@ -82,6 +82,8 @@ def _config_record(config: NavConfig, psi0: float) -> NDArray[np.void]:
     c["righting_holdoff_s"] = rc.holdoff_s
     c["righting_max_bias_rad_s"] = rc.max_bias_rad_s
     c["gap_threshold_s"] = config.gap_threshold_s
+    c["plausible_accel_m_s2"] = config.plausible_accel_m_s2
+    c["plausible_rate_rad_s"] = config.plausible_rate_rad_s
     c["temperature_timeout_s"] = config.temperature_timeout_s
     c["covariance_interval_s"] = config.covariance_interval_s
     c["cos_singular_pitch"] = math.cos(math.radians(config.singular_pitch_deg))
@@ -127,6 +129,8 @@ class NavCore(TemperatureInputs):
         # Temperatures waiting for the first IMU sample at or after their stamp, sorted.
         self._temp_pending: list[tuple[int, float]] = []
         self._temp_newest_ns: int | None = None  # newest stamp handed in since the last restart
+        self._temp_last: tuple[int, float] | None = None  # last plausible temperature
+        self.t_received_ns: int | None = None  # newest IMU stamp received (maybe held)
         self._comp_ref: tuple[float, ...] | None = None
         self.aiding = Aiding(config.aiding, self)
         self._aid = config.aiding.active
@@ -143,14 +147,23 @@ class NavCore(TemperatureInputs):
         return True, "initialisation started"
 
     def reset(self) -> None:
-        """Drop the solution and wait for a new initialisation (the ``ins/reset`` service)."""
+        """Drop the solution and wait for a new initialisation (the ``ins/reset`` service); the
+        temperature history starts again too (every estimator state is cleared)."""
         self._clear_solution()
+        self.temperature.reset()
+        self._temp_last = None
+        self._st[0]["has_temp"] = 0
         self.phase = NavPhase.WAITING
         self._window = None
         self.last_event = "reset"
 
     def set_righting(self, enabled: bool) -> None:
         self.righting.enabled = enabled
+
+    def note_received(self, t_ns: int) -> None:
+        """IMU samples up to ``t_ns`` have arrived (a hold may keep them a little): a GPS
+        measurement is 'from the future' only against what arrived."""
+        self.t_received_ns = int(t_ns)
 
     def add_gps_fix(self, fix: GpsFix) -> None:
         """A ``gps/fix``: applied at its stamp (:mod:`ins_nav_core.aiding`)."""
@@ -177,6 +190,9 @@ class NavCore(TemperatureInputs):
         """
         t_ns = np.ascontiguousarray(t_ns, dtype=np.int64)
         imu = np.ascontiguousarray(imu, dtype=np.float64).reshape(-1, 6)
+        if len(t_ns) and (self.t_received_ns is None or int(t_ns[-1]) > self.t_received_ns
+                          or int(t_ns[0]) < (self._t_prev_ns or 0)):
+            self.t_received_ns = int(t_ns[-1])
         self.aiding.flush()
         n = len(t_ns)
         out = np.empty((n, N_SOLUTION))
@@ -278,6 +294,10 @@ class NavCore(TemperatureInputs):
         self.counters.samples += 1
         if not np.isfinite(row).all():
             self.counters.rejected_nonfinite += 1
+            return False
+        if (np.abs(row[0:3]) > self.config.plausible_accel_m_s2).any() or \
+                (np.abs(row[3:6]) > self.config.plausible_rate_rad_s).any():
+            self.counters.rejected_implausible += 1
             return False
         t_prev = self._t_prev_ns
         if t_prev is not None and t_ns < t_prev:
@@ -420,6 +440,8 @@ class NavCore(TemperatureInputs):
             "samples": c.samples,
             "outputs": c.outputs,
             "rejected_nonfinite": c.rejected_nonfinite,
+            "rejected_implausible": c.rejected_implausible,
+            "temperature_rejected": c.temperature_rejected,
             "rejected_duplicate": c.rejected_duplicate,
             "resets_gap": c.resets_gap,
             "resets_backwards": c.resets_backwards,

@@ -50,6 +50,8 @@ class TemperatureHold:
         """Samples that arrived at ``now_ns`` (one time, or one per sample: ``ins replay``
         passes the log times, the node's arrival clock as recorded)."""
         self._t.append(np.asarray(t_ns, dtype=np.int64))
+        if len(t_ns):
+            self.core.note_received(int(t_ns[-1]))
         self._imu.append(np.asarray(imu, dtype=np.float64).reshape(-1, 6))
         self._tag.append(np.asarray(tag, dtype=np.int64))
         arr = np.asarray(now_ns, dtype=np.int64)

@@ -62,6 +62,16 @@ PARAMS: list[Param] = [
           "hold an IMU sample at most this long for the temperature of its stamp, s",
           min=0.0, max=1.0),
     Param("gap_threshold_s", float, "IMU gap that resets the navigation, s", min=0.01, max=60.0),
+    Param("plausible_accel_m_s2", float, "an accelerometer reading above this is refused, m/s^2",
+          min=1.0, max=10000.0),
+    Param("plausible_rate_rad_s", float, "a gyro reading above this is refused, rad/s",
+          min=0.1, max=1000.0),
+    Param("plausible_temperature_min_c", float, "a temperature below this is refused, degC",
+          min=-273.0, max=1000.0),
+    Param("plausible_temperature_max_c", float, "a temperature above this is refused, degC",
+          min=-273.0, max=1000.0),
+    Param("plausible_temperature_rate_c_s", float,
+          "a temperature changing faster than this is refused, degC/s", min=0.0, max=1000.0),
     Param("singular_pitch_deg", float, "Euler singularity warning pitch, deg", min=45.0,
           max=89.9),
     Param("accel_noise_density", float, "accel white noise, m/s^2/sqrt(Hz)", min=0.0, max=1.0),
@@ -130,6 +140,11 @@ class NavConfig:
     errors: ErrorModelConfig = field(default_factory=ErrorModelConfig)
     compensation: bool = True
     gap_threshold_s: float = 0.5
+    plausible_accel_m_s2: float = 100.0
+    plausible_rate_rad_s: float = 10.0
+    plausible_temperature_min_c: float = -40.0
+    plausible_temperature_max_c: float = 85.0
+    plausible_temperature_rate_c_s: float = 1.0
     temperature_timeout_s: float = 2.0
     singular_pitch_deg: float = 85.0
     covariance_interval_s: float = 0.05
@@ -185,6 +200,11 @@ class NavConfig:
             ),
             compensation=bool(p["compensation"]),
             gap_threshold_s=float(p["gap_threshold_s"]),
+            plausible_accel_m_s2=float(p.get("plausible_accel_m_s2", 100.0)),
+            plausible_rate_rad_s=float(p.get("plausible_rate_rad_s", 10.0)),
+            plausible_temperature_min_c=float(p.get("plausible_temperature_min_c", -40.0)),
+            plausible_temperature_max_c=float(p.get("plausible_temperature_max_c", 85.0)),
+            plausible_temperature_rate_c_s=float(p.get("plausible_temperature_rate_c_s", 1.0)),
             temperature_timeout_s=float(p["temperature_timeout_s"]),
             singular_pitch_deg=float(p["singular_pitch_deg"]),
             covariance_interval_s=float(p["covariance_interval_s"]),

@@ -64,6 +64,8 @@ NAV_CONFIG = np.dtype([
     ("righting_holdoff_s", F8),
     ("righting_max_bias_rad_s", F8),
     ("gap_threshold_s", F8),
+    ("plausible_accel_m_s2", F8),  # |f| per axis above this: not a measurement
+    ("plausible_rate_rad_s", F8),
     ("temperature_timeout_s", F8),
     ("covariance_interval_s", F8),
     ("cos_singular_pitch", F8),

@@ -159,6 +159,8 @@ def navigate_block(t_ns: Any, imu: Any, st: Any, cfg_a: Any, P: Any, out: Any, c
     cfg = cfg_a[0]
     n = t_ns.shape[0]
     gap = cfg["gap_threshold_s"]
+    amax = cfg["plausible_accel_m_s2"]
+    wmax = cfg["plausible_rate_rad_s"]
     i = start
     while i < n:
         t = t_ns[i]
@@ -167,6 +169,9 @@ def navigate_block(t_ns: Any, imu: Any, st: Any, cfg_a: Any, P: Any, out: Any, c
         if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
                 and math.isfinite(wx) and math.isfinite(wy) and math.isfinite(wz)):
             return i
+        if (abs(ax) > amax or abs(ay) > amax or abs(az) > amax
+                or abs(wx) > wmax or abs(wy) > wmax or abs(wz) > wmax):
+            return i  # outside what the sensors can measure: the Python side rejects it
         t_prev = s["t_prev_ns"]
         if t <= t_prev or (t - t_prev) * 1e-9 > gap:
             return i
@@ -298,6 +303,8 @@ def warm_up() -> None:
         cfg = new_config()
         cfg[0]["quaternion"] = mech
         cfg[0]["gap_threshold_s"] = 1.0
+        cfg[0]["plausible_accel_m_s2"] = 100.0
+        cfg[0]["plausible_rate_rad_s"] = 10.0
         cfg[0]["covariance_interval_s"] = 0.05
         P = np.eye(15)
         navigate_block(np.array([1, 2], dtype=np.int64), np.zeros((2, 6)), st, cfg, P,

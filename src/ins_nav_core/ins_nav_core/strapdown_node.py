@@ -167,22 +167,24 @@ class StrapdownNode(Node):
         temps: list[bytes] = []
         while (tm := self._take(self._temp_sub)) is not None:
             temps.append(tm)
-        # GPS messages waiting now were received before the IMU samples drained below: hand
-        # them in first (each applies at its stamp, late ones by a roll-back), so a long drain
-        # does not move a fix behind IMU samples that came after it.
+        # GPS messages waiting now: handed in after the IMU samples drained below are in the
+        # hold (so none looks ahead of the IMU received) and before they are navigated; each
+        # applies at its stamp (a late one by a roll-back), whatever the order.
+        gps: list[Any] = []
         while (fx := self._take(self._fix_sub)) is not None:
-            self._on_gps_fix(fx)
+            gps.append(fx)
         while (vl := self._take(self._vel_sub)) is not None:
-            self._on_gps_vel(vl)
+            gps.append(vl)
         datas = [data]
         for _ in range(_DRAIN_MAX):
             nxt = self._take(self._imu_sub)
             if nxt is None:
                 break
             datas.append(nxt)
-        self._process_imu(datas, self._decode_temperatures(temps) if temps else [])
+        self._process_imu(datas, self._decode_temperatures(temps) if temps else [], gps)
 
-    def _process_imu(self, datas: list[bytes], temps: list[tuple[int, float]]) -> None:
+    def _process_imu(self, datas: list[bytes], temps: list[tuple[int, float]],
+                     gps: list[Any] | None = None) -> None:
         dec = cdr.decode_imu_any(datas)
         tags = self._frames.tags(dec)
         now = self._steady.now().nanoseconds
@@ -191,6 +193,11 @@ class StrapdownNode(Node):
             for t_temp, temp_c in temps:
                 self._hold.add_temperature(t_temp, temp_c, now)
             self._hold.add_imu(dec.t_ns, dec.imu, tags, now)
+        for msg in gps or []:
+            if isinstance(msg, NavSatFix):
+                self._on_gps_fix(msg)
+            else:
+                self._on_gps_vel(msg)
         self._release(now)
 
     def _release_held(self) -> None:

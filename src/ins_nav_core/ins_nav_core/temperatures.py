@@ -42,16 +42,17 @@ class TemperatureInputs:
     _temp_newest_ns: int | None
     _comp_ref: tuple[float, ...] | None
     _aid: bool
+    _temp_last: tuple[int, float] | None
 
     def _navigating(self) -> bool:
         raise NotImplementedError
 
     def add_temperature(self, t_ns: int, temp_c: float) -> None:
         """Queue a temperature sample: it applies from the first IMU sample with stamp ≥ t_ns."""
-        if not math.isfinite(temp_c):
+        t_ns = int(t_ns)
+        if not self._plausible_temperature(t_ns, temp_c):
             self.counters.temperature_rejected += 1
             return
-        t_ns = int(t_ns)
         pend = self._temp_pending
         if not pend or t_ns >= pend[-1][0]:
             pend.append((t_ns, temp_c))
@@ -61,6 +62,22 @@ class TemperatureInputs:
             self._temp_newest_ns = t_ns
         if len(pend) > _PENDING_MAX:
             self._apply_temperature(*pend.pop(0))
+
+    def _plausible_temperature(self, t_ns: int, temp_c: float) -> bool:
+        """Finite, inside ``plausible_temperature_*_c``, and not faster than
+        ``plausible_temperature_rate_c_s`` (+ 0.5 °C for the channel's steps) from the last
+        accepted one: a glitch is refused while it lasts."""
+        cfg = self.config
+        if not (math.isfinite(temp_c)
+                and cfg.plausible_temperature_min_c <= temp_c <= cfg.plausible_temperature_max_c):
+            return False
+        last = self._temp_last
+        if last is not None:
+            dt = abs(t_ns - last[0]) * 1e-9
+            if abs(temp_c - last[1]) > cfg.plausible_temperature_rate_c_s * dt + 0.5:
+                return False
+        self._temp_last = (t_ns, temp_c)
+        return True
 
     @property
     def temperature_newest_ns(self) -> int | None:
@@ -108,6 +125,7 @@ class TemperatureInputs:
         queued temperatures stamped after ``t_prev_ns`` belong to the old pass and are dropped,
         those before it (handed in ahead of the jump) to the new one."""
         self.temperature.reset()
+        self._temp_last = None
         self._st[0]["has_temp"] = 0
         self._temp_pending = [p for p in self._temp_pending if p[0] <= t_prev_ns]
         self._temp_newest_ns = self._temp_pending[-1][0] if self._temp_pending else None
