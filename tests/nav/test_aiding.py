@@ -181,10 +181,11 @@ def test_gps_without_imu_is_counted_not_used() -> None:
 
 
 def test_zero_velocity_updates_hold_a_resting_board() -> None:
-    d = sim_board_imu("static_level", 120.0, seed=3)
+    """No GPS, at rest for 300 s: drift < 1 m, speed < 0.02 m/s."""
+    d = sim_board_imu("static_level", 300.0, seed=3)
     core = NavCore(make_aided_config(), compensation())
     _valid, out, _ = run_aided(core, d, [], [])
-    assert core.aiding.counters.zupts > 150
+    assert core.aiding.counters.zupts > 500
     assert np.linalg.norm(out[-1, 0:3]) < 1.0
     assert np.linalg.norm(out[-1, 3:6]) < 0.02
 
