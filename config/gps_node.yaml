@@ -30,7 +30,7 @@
     # arrives, or when the line (any byte) has been quiet for the gap. Until the receiver's
     # last sentence is learned (two epochs) the gap is this value, s, [0, 2]; then half the
     # measured epoch period; never under 1.5 x the longest pause seen inside an epoch.
-    # 0 = automatic: 0.25 s (above 150 ms USB / scheduler stalls), at least four 32-byte reads.
+    # 0 = automatic: 0.4 s (above 150 ms USB / scheduler stalls), at least six 32-byte reads.
     epoch_gap_s: 0.0
     # Longest accepted sentence, characters, [82, 1024]; longer lines are dropped and counted
     # (NMEA 0183 allows 82 including CR/LF; some receivers send longer proprietary lines).

@@ -74,6 +74,9 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     ros.spin_for(1.5)
     send(200)
     ros.spin_until(lambda: any(d.level == DiagnosticStatus.WARN for d in diags), 5.0)
+    # A reliable writer resends to the thawed reader on its heartbeat (Fast DDS: every 3 s):
+    # give the tail time to arrive before the recorder stops (in one CI run it had not).
+    ros.spin_for(4.0)
     assert procs.stop(rec) == 0, rec.output()[-2000:]
     text = rec.output()
     with BagReader(out) as r:

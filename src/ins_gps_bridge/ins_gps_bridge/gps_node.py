@@ -77,9 +77,11 @@ PARAMS: list[Param] = [
 
 
 def auto_epoch_gap_s(baud: int) -> float:
-    """The quiet gap until the receiver's epoch structure is learned: 0.25 s (above the
-    150 ms stalls of a USB adapter or a loaded scheduler), at least four 32-byte reads."""
-    return max(0.25, 4 * 32 * 10 / baud)
+    """The quiet gap until the receiver's epoch structure is learned: 0.4 s (above a 150 ms
+    stall of a USB adapter or a loaded scheduler plus the serial reads around it: with 0.25 s a
+    SiRF at 4800 baud with 150 ms stalls had its first epochs closed early now and then), at
+    least six 32-byte reads."""
+    return max(0.4, 6 * 32 * 10 / baud)
 
 
 class GpsNode(Node):
