@@ -33,7 +33,9 @@ from ins_nav_core.attitude import (
     euler_to_matrix,
     euler_to_quat,
     matrix_to_euler,
+    matrix_to_quat,
     quat_integrate,
+    quat_normalise,
     quat_to_matrix,
     wrap_angle,
 )
@@ -41,7 +43,7 @@ from ins_nav_core.state import new_state
 
 __all__ = [
     "EulerMechanisation", "Mechanisation", "QuaternionMechanisation", "euler_step",
-    "make_mechanisation", "quaternion_step", "set_attitude",
+    "make_mechanisation", "quaternion_step", "set_attitude", "set_attitude_matrix",
 ]
 
 
@@ -105,6 +107,21 @@ def set_attitude(s: Any, quaternion: bool, cos_limit: float, psi0: float, alpha:
         e[0], e[1], e[2] = alpha, beta, gamma
         s["near_singularity"] = 1.0 if abs(math.cos(beta)) < cos_limit else 0.0
         _store_matrix(s, euler_to_matrix(alpha, beta, gamma, psi0))
+
+
+@register_jitable
+def set_attitude_matrix(s: Any, quaternion: bool, cos_limit: float, psi0: float, m: Mat3
+                        ) -> None:
+    """Set the attitude of either mechanisation from a C_nb that may be slightly off
+    orthonormal (a small-angle correction): re-orthonormalised through its quaternion."""
+    q = quat_normalise(matrix_to_quat(m))
+    if quaternion:
+        qs = s["quat_nb"]
+        qs[0], qs[1], qs[2], qs[3] = q[0], q[1], q[2], q[3]
+        _store_matrix(s, quat_to_matrix(q))
+    else:
+        a, b, g = matrix_to_euler(quat_to_matrix(q), psi0)
+        set_attitude(s, False, cos_limit, psi0, a, b, g)
 
 
 @register_jitable

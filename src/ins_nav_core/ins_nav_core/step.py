@@ -35,7 +35,6 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from ins_nav_core.attitude import matrix_to_euler, matrix_to_quat, quat_normalise
 from ins_nav_core.errors_model import (
     bound_tilt,
     kalman_update,
@@ -47,7 +46,7 @@ from ins_nav_core.mechanisation import (
     attitude_quat,
     euler_step,
     quaternion_step,
-    set_attitude,
+    set_attitude_matrix,
 )
 from ins_nav_core.righting import correction
 from ins_nav_core.state import N_COVARIANCE, N_SOLUTION, new_config, new_state
@@ -211,27 +210,8 @@ def apply_correction(st: Any, cfg_a: Any, dx: Any) -> None:
          c[5] + pz * c[2] - px * c[8],
          c[6] - py * c[0] + px * c[3], c[7] - py * c[1] + px * c[4],
          c[8] - py * c[2] + px * c[5])
-    q = quat_normalise(matrix_to_quat(m))
-    psi0 = cfg["psi0_rad"]
-    quat = cfg["quaternion"] != 0.0
-    if quat:
-        qs = s["quat_nb"]
-        qs[0], qs[1], qs[2], qs[3] = q[0], q[1], q[2], q[3]
-        w, x, y, z = q
-        xx, yy, zz = x * x, y * y, z * z
-        cm = (1.0 - 2.0 * (yy + zz), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
-              2.0 * (x * y + w * z), 1.0 - 2.0 * (xx + zz), 2.0 * (y * z - w * x),
-              2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (xx + yy))
-        for i in range(9):
-            c[i] = cm[i]
-    else:
-        w, x, y, z = q
-        xx, yy, zz = x * x, y * y, z * z
-        cm = (1.0 - 2.0 * (yy + zz), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
-              2.0 * (x * y + w * z), 1.0 - 2.0 * (xx + zz), 2.0 * (y * z - w * x),
-              2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (xx + yy))
-        a, b, g = matrix_to_euler(cm, psi0)
-        set_attitude(s, False, cfg["cos_singular_pitch"], psi0, a, b, g)
+    set_attitude_matrix(s, cfg["quaternion"] != 0.0, cfg["cos_singular_pitch"],
+                        cfg["psi0_rad"], m)
     ab, gb = s["accel_bias_m_s2"], s["gyro_bias_rad_s"]
     for i in range(3):
         ab[i] += dx[9 + i]
@@ -277,17 +257,8 @@ def rotate_heading(st: Any, cfg_a: Any, delta: float) -> None:
     m = (cd * c[0] - sd * c[3], cd * c[1] - sd * c[4], cd * c[2] - sd * c[5],
          sd * c[0] + cd * c[3], sd * c[1] + cd * c[4], sd * c[2] + cd * c[5],
          c[6], c[7], c[8])
-    psi0 = cfg["psi0_rad"]
-    quat = cfg["quaternion"] != 0.0
-    if quat:
-        q = quat_normalise(matrix_to_quat(m))
-        qs = s["quat_nb"]
-        qs[0], qs[1], qs[2], qs[3] = q[0], q[1], q[2], q[3]
-        for i in range(9):
-            c[i] = m[i]
-    else:
-        a, b, g = matrix_to_euler(m, psi0)
-        set_attitude(s, False, cfg["cos_singular_pitch"], psi0, a, b, g)
+    set_attitude_matrix(s, cfg["quaternion"] != 0.0, cfg["cos_singular_pitch"],
+                        cfg["psi0_rad"], m)
     v = s["vel_enu_m_s"]
     x, y = v[0], v[1]
     v[0], v[1] = cd * x - sd * y, sd * x + cd * y
