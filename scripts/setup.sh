@@ -32,6 +32,20 @@ if [ "$(cat .venv/.requirements-stamp 2>/dev/null)" != "$lock_hash" ]; then
     echo "$lock_hash" > .venv/.requirements-stamp
 fi
 
+# The cockpit's browser tests (tests/cockpit) drive Debian's chromium through Playwright:
+# Playwright's own browser download needs the internet, Debian's package comes through apt.
+if ! command -v chromium >/dev/null 2>&1; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+        log "installing Debian's chromium (browser tests of the cockpit)"
+        export DEBIAN_FRONTEND=noninteractive
+        { apt-get install -y -qq chromium >/dev/null 2>&1 \
+            || { apt-get update -qq && apt-get install -y -qq chromium >/dev/null; }; } \
+            || { log "apt-get could not install chromium"; exit 1; }
+    else
+        log "warning: chromium is missing (the cockpit's browser tests need it): sudo apt-get install chromium"
+    fi
+fi
+
 # Rebuild the workspace only when a package's files changed.
 src_hash="$(find src config -type f -not -path '*/__pycache__/*' -print0 | sort -z \
             | xargs -0 sha256sum | sha256sum | cut -c1-16)"
