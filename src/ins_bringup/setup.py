@@ -25,7 +25,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "ins = ins_bringup.cli:main"
+            "ins = ins_common.ros.entry:ins"
         ],
     },
 )

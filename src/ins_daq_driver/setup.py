@@ -25,7 +25,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "daq_node = ins_daq_driver.daq_node:main"
+            "daq_node = ins_common.ros.entry:daq_node"
         ],
     },
 )

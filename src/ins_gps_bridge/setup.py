@@ -25,7 +25,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "gps_node = ins_gps_bridge.gps_node:main"
+            "gps_node = ins_common.ros.entry:gps_node"
         ],
     },
 )

@@ -25,7 +25,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "strapdown_node = ins_nav_core.strapdown_node:main"
+            "strapdown_node = ins_common.ros.entry:strapdown_node"
         ],
     },
 )

@@ -23,15 +23,9 @@ Every executable of the project stops the same way (the nodes through :func:`run
 from __future__ import annotations
 
 import contextlib
-import os
 import re
-import signal
 import sys
-import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
-from types import FrameType
-from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -46,93 +40,14 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import get_default_context
 
 from ins_common.errors import ConfigError, InsError
+from ins_common.ros.signals import STOP_SIGNALS, StopSignals
 
 __all__ = ["STOP_SIGNALS", "StopSignals", "check_ros_args", "rcl_error_line", "ros_context",
            "run_node", "shutdown_executor", "spin_until_stopped"]
 
-#: The signals that stop every executable of the project cleanly.
-STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
 #: How often the main loop looks at the stop flag (a Python signal handler runs only between
 #: bytecodes of the main thread, so the executor waits at most this long), s.
 SPIN_PERIOD_S = 0.1
-
-
-class StopSignals:
-    """SIGINT/SIGTERM/SIGHUP as a stop request; a context manager that restores the old handlers.
-
-    ``requested`` turns true at the first signal (``signum`` says which); ``wait(timeout)``
-    sleeps until then. ``on_stop`` callbacks run in the main thread from the handler (keep them
-    short: set flags, trigger events). With ``force_exit_s`` a watchdog thread ends the process
-    with exit code 1 if it is still alive that long after the first signal.
-    """
-
-    def __init__(self, prog: str = "", force_exit_s: float | None = None,
-                 signals: Sequence[int] = STOP_SIGNALS) -> None:
-        self.prog = prog or os.path.basename(sys.argv[0] or "ins")
-        self.force_exit_s = force_exit_s
-        self.signals = tuple(signals)
-        self.signum: int | None = None
-        self.count = 0
-        self._event = threading.Event()
-        self._old: dict[int, Any] = {}
-        self._callbacks: list[Callable[[], None]] = []
-
-    @property
-    def requested(self) -> bool:
-        return self._event.is_set()
-
-    def on_stop(self, callback: Callable[[], None]) -> None:
-        self._callbacks.append(callback)
-        if self.requested:
-            callback()
-
-    def wait(self, timeout_s: float | None = None) -> bool:
-        return self._event.wait(timeout_s)
-
-    def request(self, signum: int = 0) -> None:
-        """Request the stop as a signal would (also usable from code)."""
-        self.count += 1
-        if self._event.is_set():
-            return
-        self.signum = signum
-        self._event.set()
-        if self.force_exit_s is not None:
-            threading.Thread(target=self._watchdog, name="stop-watchdog", daemon=True).start()
-        for cb in list(self._callbacks):
-            with contextlib.suppress(Exception):
-                cb()
-
-    def _handler(self, signum: int, frame: FrameType | None) -> None:
-        self.request(signum)
-
-    def _watchdog(self) -> None:  # pragma: no cover - only runs when a shutdown hangs
-        assert self.force_exit_s is not None
-        time.sleep(self.force_exit_s)
-        name = signal.Signals(self.signum).name if self.signum else "stop"
-        os.write(2, f"{self.prog}: error: did not stop within {self.force_exit_s:g} s of "
-                    f"{name}; exiting\n".encode())
-        os._exit(1)
-
-    def install(self) -> StopSignals:
-        if threading.current_thread() is not threading.main_thread():
-            return self  # signal handlers can only be set from the main thread
-        for s in self.signals:
-            self._old[s] = signal.signal(s, self._handler)
-        return self
-
-    def restore(self) -> None:
-        for s, old in self._old.items():
-            with contextlib.suppress(Exception):
-                signal.signal(s, old if old is not None else signal.SIG_DFL)
-        self._old.clear()
-
-    def __enter__(self) -> StopSignals:
-        return self.install()
-
-    def __exit__(self, *exc: object) -> None:
-        self.restore()
-
 
 
 def rcl_error_line(exc: BaseException) -> str:
