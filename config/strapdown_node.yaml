@@ -191,3 +191,19 @@
     # ins/initialize answers "data stopped" when no IMU sample came for this long, s,
     # range 0.1 .. 60.
     data_timeout_s: 1.0
+    # Broadcast odom_frame -> base_frame on /tf (tf2_msgs/TFMessage, reliable, volatile, depth
+    # 100, one transform per ins/odom message, at its stamp). bool.
+    publish_tf: true
+    # Frame of ins/odom's pose and of ins/attitude: local ENU, origin at initialisation.
+    # string, no leading '/' (prefix it for several robots: robot1/odom).
+    odom_frame: odom
+    # The vehicle's frame: ins/odom's child_frame_id and ins/fix's frame. string.
+    base_frame: base_link
+    # The board's frame: child of base_frame on /tf_static, and imu/data's frame when the input
+    # carries none. string.
+    imu_frame: imu_link
+    # Mounting of the board on the vehicle, base_frame -> imu_frame (published on /tf_static):
+    # [x, y, z] m (the board's origin in base_frame) and [roll, pitch, yaw] rad (fixed axes x, y,
+    # z, REP-103). ins/odom, /tf and ins/fix are the vehicle's pose (the board's solution moved
+    # through it); imu/data and ins/attitude stay the board's. 6 numbers; all 0 = coincident.
+    mounting: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -27,7 +27,7 @@ if [ "$(cat .venv/.requirements-stamp 2>/dev/null)" != "$lock_hash" ]; then
     .venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.lock 2>&1 \
         | grep -v "is ignored: it is neither a file nor a directory" >&2 || true
     # pip's exit status is lost in the pipe above; check the result explicitly.
-    .venv/bin/python -c "import rclpy, numpy, nidaqmx, serial, pynmea2, mcap, colcon_core" \
+    .venv/bin/python -c "import rclpy, numpy, nidaqmx, serial, pynmea2, mcap, colcon_core, colcon_bash" \
         || { log "requirements did not install"; exit 1; }
     echo "$lock_hash" > .venv/.requirements-stamp
 fi
@@ -47,16 +47,39 @@ if ! command -v chromium >/dev/null 2>&1; then
 fi
 
 # Rebuild the workspace only when a package's files changed.
-src_hash="$(find src config -type f -not -path '*/__pycache__/*' -print0 | sort -z \
+src_hash="$(find src config interfaces -type f -not -path '*/__pycache__/*' -print0 | sort -z \
             | xargs -0 sha256sum | sha256sum | cut -c1-16)"
-if [ "$(cat ros2_ws/.build-stamp 2>/dev/null)" != "$src_hash" ] || [ ! -f ros2_ws/install/setup.sh ]; then
+# interfaces/ holds the message packages that the PyPI wheels lack (tf2_msgs, for /tf): built
+# here with ament_cmake and the rosidl generators of the venv, unless a ROS install on
+# AMENT_PREFIX_PATH already has them (then the system's package is used, never shadowed).
+base_paths=(../src)
+system_tf2=""
+IFS=: read -ra ament_prefixes <<< "${AMENT_PREFIX_PATH:-}"
+for prefix in "${ament_prefixes[@]}"; do
+    case "$prefix" in "$root"/*) continue ;; esac
+    [ -f "$prefix/share/tf2_msgs/package.xml" ] && system_tf2="$prefix"
+done
+if [ -z "$system_tf2" ]; then
+    base_paths+=(../interfaces)
+    for tool in cmake c++ make; do
+        command -v "$tool" >/dev/null 2>&1 \
+            || { log "$tool is missing (interfaces/tf2_msgs needs it): apt-get install cmake g++ make"; exit 1; }
+    done
+else
+    log "using the system's tf2_msgs ($system_tf2); interfaces/ is not built"
+fi
+if [ "$(cat ros2_ws/.build-stamp 2>/dev/null)" != "$src_hash" ] || [ ! -f ros2_ws/install/setup.sh ] \
+        || [ ! -f ros2_ws/install/setup.bash ]; then
     log "building ros2_ws with colcon"
     mkdir -p ros2_ws
     (
         cd ros2_ws
         # shellcheck disable=SC1091
         source ../.venv/bin/activate
-        colcon --log-base log build --base-paths ../src --symlink-install \
+        # The wheels' CMake packages and ament index live in the venv's prefix.
+        export AMENT_PREFIX_PATH="$root/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+        export CMAKE_PREFIX_PATH="$root/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+        colcon --log-base log build --base-paths "${base_paths[@]}" --symlink-install \
             >build.log 2>&1 \
             || { cat build.log >&2; log "colcon build failed (see ros2_ws/build.log)"; exit 1; }
     )

@@ -3,9 +3,13 @@
 :class:`OutputStage` takes the :class:`ins_nav_core.core.NavBlock` of each processed run with
 the input frame id of every sample and gives the CDR bytes of ``ins/odom``, ``imu/data`` and
 ``ins/attitude`` for the solutions to send (every ``publish_every``-th one; ``imu/data`` carries
-the last non-empty input frame id), and the ``ins/fix`` / ``ins/datum`` messages
-(:class:`ins_nav_core.gps_msgs.FusedFixes`). The node publishes them, the replay writes them
-with the input samples' log times: one implementation of what goes out.
+the last non-empty input frame id, ``imu_frame`` until one came), the ``/tf`` messages
+``odom_frame`` → ``base_frame`` at the same solutions (when ``publish_tf``), and the ``ins/fix``
+/ ``ins/datum`` messages (:class:`ins_nav_core.gps_msgs.FusedFixes`). ``ins/odom``, ``/tf`` and
+``ins/fix`` carry the vehicle (``base_frame``: the board's solution moved through the
+``mounting``, :mod:`ins_nav_core.mounting`); ``imu/data`` and ``ins/attitude`` stay the board's.
+The node publishes them, the replay writes them with the input samples' log times: one
+implementation of what goes out.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from numpy.typing import NDArray
 from ins_nav_core import cdr
 from ins_nav_core.core import NavBlock
 from ins_nav_core.gps_msgs import FusedFixes, to_navsatfix
+from ins_nav_core.mounting import Mounting, TfEncoder
 
 __all__ = ["Encoded", "FrameTable", "OutputStage"]
 
@@ -45,22 +50,27 @@ class FrameTable:
 
 @dataclass(frozen=True, slots=True)
 class Encoded:
-    """The messages of one run: ``index`` into the run's samples, three CDR lists."""
+    """The messages of one run: ``index`` into the run's samples, the CDR lists (``tf`` is
+    empty without ``publish_tf``)."""
 
     index: NDArray[np.intp]
     odom: list[bytes]
     imu: list[bytes]
     attitude: list[bytes]
+    tf: list[bytes]
 
 
 class OutputStage:
     def __init__(self, odom_frame: str, base_frame: str, publish_every: int,
-                 fix_rate_hz: float) -> None:
+                 fix_rate_hz: float, *, imu_frame: str = "imu_link",
+                 mounting: Mounting | None = None, publish_tf: bool = False) -> None:
         self.enc = cdr.Encoder(odom_frame, base_frame)
         self.base_frame = base_frame
         self.every = publish_every
         self.count = 0  # solutions so far (publish_every counts over the whole run)
-        self.imu_frame = "imu_link"  # the last non-empty input frame id
+        self.imu_frame = imu_frame  # the last non-empty input frame id
+        self.mounting = mounting or Mounting()
+        self.tf = TfEncoder(odom_frame, base_frame) if publish_tf else None
         self.fixes = FusedFixes(fix_rate_hz)
 
     def frames_at(self, names: list[str]) -> list[str]:
@@ -88,8 +98,10 @@ class OutputStage:
         else:
             self.count += len(idx)
         if len(idx) == 0:
-            return Encoded(idx, [], [], [])
+            return Encoded(idx, [], [], [], [])
         t, out, cov = blk.t_ns[idx], blk.out[idx], blk.cov[idx]
+        vout, vcov = self.mounting.apply(out, cov)
+        tf = [] if self.tf is None else self.tf.encode(t, vout[:, 0:3], vout[:, 9:13])
         fr = [frames[i] for i in idx.tolist()]
         names = set(fr)
         if len(names) == 1:
@@ -102,7 +114,7 @@ class OutputStage:
                 for i, b in zip(sel.tolist(), self.enc.imu(t[sel], out[sel], cov[sel], f),
                                 strict=True):
                     imu[i] = b
-        return Encoded(idx, self.enc.odometry(t, out, cov), imu, self.enc.attitude(t, out))
+        return Encoded(idx, self.enc.odometry(t, vout, vcov), imu, self.enc.attitude(t, out), tf)
 
     def gps_messages(self, blk: NavBlock, index: NDArray[np.intp],
                      datum: tuple[float, float, float] | None, gps_frame: str
@@ -117,7 +129,7 @@ class OutputStage:
             last = int(index[-1])
             res.append(("ins/datum", last, to_navsatfix(int(blk.t_ns[last]), datum, [0.0] * 9,
                                                         gps_frame)))
-        for k, t, llh, cov in self.fixes.rows(blk.t_ns[index], blk.out[index], blk.cov[index],
-                                              datum):
+        vout, vcov = self.mounting.apply(blk.out[index], blk.cov[index])
+        for k, t, llh, cov in self.fixes.rows(blk.t_ns[index], vout, vcov, datum):
             res.append(("ins/fix", int(index[k]), to_navsatfix(t, llh, cov, self.base_frame)))
         return res

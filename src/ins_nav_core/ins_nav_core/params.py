@@ -123,6 +123,12 @@ PARAMS: list[Param] = [
     Param("diagnostics_period_s", float, "diagnostics period, s", min=0.1, max=60.0),
     Param("data_timeout_s", float, "no data for this long: ins/initialize fails, s", min=0.1,
           max=60.0),
+    # frames and TF (INTERFACE.md: TF)
+    Param("publish_tf", bool, "broadcast odom_frame -> base_frame on /tf"),
+    Param("odom_frame", str, "frame of the navigation solution (ENU)"),
+    Param("base_frame", str, "the vehicle's frame"),
+    Param("imu_frame", str, "the board's frame (child of base_frame on /tf_static)"),
+    Param("mounting", list, "base_frame -> imu_frame: x, y, z m, roll, pitch, yaw rad"),
 ]
 
 

@@ -41,8 +41,9 @@ from ins_nav_core import cdr
 from ins_nav_core.core import NavCore
 from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
+from ins_nav_core.mounting import Frames
 from ins_nav_core.outputs import FrameTable, OutputStage
-from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
+from ins_nav_core.params import PACKAGE, PARAMS, build_core
 
 __all__ = ["add_arguments", "load_params", "run"]
 
@@ -85,8 +86,10 @@ class _Replayer:
         self.bag = bag
         self.imu_topic = imu_topic
         self.hold = TemperatureHold(core, float(params["temperature_sync_wait_s"]))
-        self.out = OutputStage(ODOM_FRAME, BASE_FRAME, int(params["publish_every"]),
-                               float(params["fix_rate_hz"]))
+        fr = Frames.from_params(params)
+        self.out = OutputStage(fr.odom, fr.base, int(params["publish_every"]),
+                               float(params["fix_rate_hz"]), imu_frame=fr.imu,
+                               mounting=fr.mounting)
         self.frames = FrameTable()
         # per input sample (tag = its number): log time and frame id, kept while it may be held
         self.base = 0

@@ -3,9 +3,11 @@
 Subscribes ``imu/data_raw`` (sensor_msgs/Imu) and ``imu/temperature`` (sensor_msgs/Temperature);
 publishes ``ins/odom`` (nav_msgs/Odometry: odom → base_link, pose in ENU, twist in base_link),
 ``imu/data`` (sensor_msgs/Imu, compensated and bias-corrected, with the orientation),
-``ins/attitude`` (geometry_msgs/Vector3Stamped: bank, pitch, heading in the paper's convention)
-and ``/diagnostics``; serves ``ins/initialize``, ``ins/set_righting`` and ``ins/reset``
-(INTERFACE.md). Every output is stamped with the stamp of the IMU sample it belongs to.
+``ins/attitude`` (geometry_msgs/Vector3Stamped: bank, pitch, heading in the paper's convention),
+``/tf`` (``odom_frame`` → ``base_frame`` at every ``ins/odom``; ``publish_tf``), ``/tf_static``
+(``base_frame`` → ``imu_frame``, the ``mounting``) and ``/diagnostics``; serves
+``ins/initialize``, ``ins/set_righting`` and ``ins/reset`` (INTERFACE.md). Every output is
+stamped with the stamp of the IMU sample it belongs to.
 
 Data path (for latency and CPU): the subscriptions take the CDR bytes (``raw``); each executor
 dispatch takes every sample already waiting (temperature first), decodes them together with
@@ -37,6 +39,7 @@ from sensor_msgs.msg import Imu, NavSatFix, Temperature
 from std_srvs.srv import SetBool, Trigger
 
 from ins_common.config import config_path
+from ins_common.errors import ConfigError
 from ins_common.ros.diagnostics import OK, WARN, DiagnosticsPublisher
 from ins_common.ros.params import declare_parameters
 from ins_common.ros.qos import best_effort, latched, reliable
@@ -47,6 +50,7 @@ from ins_nav_core import cdr
 from ins_nav_core.core import NavBlock, NavOutput, NavPhase
 from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
+from ins_nav_core.mounting import Frames, TfEncoder
 from ins_nav_core.outputs import FrameTable, OutputStage
 from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_core
 from ins_nav_core.step import warm_up
@@ -110,8 +114,10 @@ class StrapdownNode(Node):
         self._data_timeout_s = float(p["data_timeout_s"])
         self._last_sample_wall = 0.0
         self._gps_frame = "gps"
-        self._out = OutputStage(ODOM_FRAME, BASE_FRAME, int(p["publish_every"]),
-                                float(p["fix_rate_hz"]))
+        self.frames = fr = Frames.from_params(p)
+        self._out = OutputStage(fr.odom, fr.base, int(p["publish_every"]),
+                                float(p["fix_rate_hz"]), imu_frame=fr.imu,
+                                mounting=fr.mounting, publish_tf=fr.publish_tf)
         self._hold = TemperatureHold(self.core, float(p["temperature_sync_wait_s"]))
         self._frames = FrameTable()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -125,6 +131,9 @@ class StrapdownNode(Node):
         self.pub_att = self.create_publisher(Vector3Stamped, "ins/attitude", reliable(depth))
         self.pub_fix = self.create_publisher(NavSatFix, "ins/fix", reliable(100))
         self.pub_datum = self.create_publisher(NavSatFix, "ins/datum", latched())
+        self.pub_tf: Any = None
+        if fr.publish_tf:
+            self._start_tf(fr)
         self._fix_sub = self.create_subscription(NavSatFix, "gps/fix", self._on_gps_fix,
                                                  reliable(50), callback_group=data_group)
         self._vel_sub = self.create_subscription(TwistWithCovarianceStamped, "gps/vel",
@@ -152,6 +161,23 @@ class StrapdownNode(Node):
             f"init {p['init_mode']} over {p['init_duration_s']} s"
             + (" (auto)" if p["auto_initialize"] else " (waiting for ins/initialize)")
         )
+
+    def _start_tf(self, fr: Frames) -> None:
+        """``/tf`` and ``/tf_static`` with tf2's QoS (``tf2_ros.TransformBroadcaster``: reliable,
+        volatile, depth 100; ``StaticTransformBroadcaster``: reliable, transient local, depth 1);
+        the static mounting is sent once, latched."""
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            raise ConfigError("publish_tf is true but tf2_msgs is not installed (on a ROS "
+                              "install: apt install ros-jazzy-tf2-msgs; here: bash "
+                              "scripts/setup.sh builds it); or set publish_tf:=false") from None
+        self.pub_tf = self.create_publisher(TFMessage, "/tf", reliable(100))
+        self.pub_tf_static = self.create_publisher(TFMessage, "/tf_static", latched(1))
+        stamp = self.get_clock().now().nanoseconds
+        m = fr.mounting
+        self.pub_tf_static.publish(TfEncoder(fr.base, fr.imu).encode_one(
+            stamp, m.translation_m, m.quat_bi))
 
     # ------------------------------------------------------------------ data
     @staticmethod
@@ -221,6 +247,8 @@ class StrapdownNode(Node):
             self.pub_odom.publish(enc.odom[i])
             self.pub_imu.publish(enc.imu[i])
             self.pub_att.publish(enc.attitude[i])
+            if enc.tf:
+                self.pub_tf.publish(enc.tf[i])
         for topic, _, msg in self._out.gps_messages(blk, enc.index, self.core.aiding.datum,
                                                     self._gps_frame):
             (self.pub_datum if topic == "ins/datum" else self.pub_fix).publish(msg)
