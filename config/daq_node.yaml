@@ -19,9 +19,14 @@
     temperature_stddev: 0.1       # 1-σ put in imu/temperature variance (squared), °C, 0.0 … 100.0
 
     # --- publishing ---
-    # timer period: each tick publishes every sample due, so a sample arrives up to one period
-    # after its stamp (shorter = lower latency, more CPU), s, 0.001 … 0.1
-    publish_period_s: 0.02
+    # longest wait from a sample's stamp to its publication, s, 0.0005 … 0.1: sets the batch,
+    # the largest that keeps it (300 Hz: 1 sample per tick; 2 kHz: 4); larger = less CPU, more
+    # latency (0.02 = the former fixed 20 ms batches)
+    latency_budget_s: 0.002
+    # rate of imu/temperature, Hz, 0.1 … 2000.0 (≥ rate_hz: every sample): the temperature of
+    # every (rate_hz / this)-th sample, same stamp; keep it above 1 / strapdown_node's
+    # temperature_timeout_s
+    temperature_rate_hz: 5.0
     diagnostics_period_s: 1.0     # period of /diagnostics messages, s, 0.1 … 60.0
 
     # --- NI-DAQmx backend ---

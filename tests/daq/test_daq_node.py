@@ -48,7 +48,7 @@ def test_node_publishes_the_contract(ros: RosHarness) -> None:
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     obs.create_subscription(String, "imu/board_calibration", cals.append, latched)
-    assert ros.spin_until(lambda: len(imus) > 600 and cals and diags, 15.0)
+    assert ros.spin_until(lambda: len(imus) > 600 and len(temps) >= 4 and cals and diags, 15.0)
 
     m = imus[-1]
     assert m.header.frame_id == "imu_link" and temps[-1].header.frame_id == "imu_link"
@@ -59,7 +59,12 @@ def test_node_publishes_the_contract(ros: RosHarness) -> None:
     stamps = [x.header.stamp.sec * 10**9 + x.header.stamp.nanosec for x in imus]
     assert all(b - a in (2_000_000,) for a, b in itertools.pairwise(stamps))
     t_stamps = [x.header.stamp.sec * 10**9 + x.header.stamp.nanosec for x in temps]
-    assert t_stamps[: len(stamps)] == stamps[: len(t_stamps)]
+    # temperature_rate_hz 5 at 500 Hz: the temperature of every 100th sample, at its stamp
+    assert len(t_stamps) >= 3
+    assert all(b - a == 200_000_000 for a, b in itertools.pairwise(t_stamps))
+    at = {s: k for k, s in enumerate(stamps)}
+    pairs = [(at[s], k) for k, s in enumerate(t_stamps) if s in at]
+    assert len(pairs) >= len(t_stamps) - 1
     # tilted (bank 10°, pitch 5° by default): +y and +x components
     ay = np.mean([x.linear_acceleration.y for x in imus])
     assert ay > 1.0
@@ -68,12 +73,12 @@ def test_node_publishes_the_contract(ros: RosHarness) -> None:
     import yaml
 
     board = parse_board(yaml.safe_load(cals[0].data))
-    n = min(len(imus), len(temps))
+    sel = [imus[i] for i, _ in pairs]
     acc = np.array([[x.linear_acceleration.x, x.linear_acceleration.y,
-                     x.linear_acceleration.z] for x in imus[:n]])
+                     x.linear_acceleration.z] for x in sel])
     rate = np.array([[x.angular_velocity.x, x.angular_velocity.y, x.angular_velocity.z]
-                     for x in imus[:n]])
-    tc = np.array([x.temperature for x in temps[:n]])
+                     for x in sel])
+    tc = np.array([temps[k].temperature for _, k in pairs])
     ticks = si_to_ticks(board, acc, rate, tc)
     volts = board.imu_to_volts(acc, rate, tc)
     np.testing.assert_allclose(volts, board.ticks_to_volts(ticks), atol=1e-9)
@@ -83,7 +88,32 @@ def test_node_publishes_the_contract(ros: RosHarness) -> None:
     assert kv["backend"] == "sim" and float(kv["rate_hz_actual"]) == 500.0
     assert kv["overruns"] == "0" and kv["dropped_samples"] == "0"
     assert "saturated_wz" in kv
+    assert kv["batch_samples"] == "1" and float(kv["temperature_rate_hz"]) == 5.0
+    assert int(kv["temperatures_published"]) >= len(temps)
     assert node.source.stats().samples > 0
+
+
+def test_full_rate_temperature_and_fixed_batches(ros: RosHarness) -> None:
+    """temperature_rate_hz >= rate_hz: a temperature with every sample (the former behaviour);
+    latency_budget_s 0.02 at 300 Hz: batches of 6 (the former fixed 20 ms)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import Imu, Temperature
+
+    from ins_common.ros.qos import reliable
+
+    obs = ros.node("full_rate_observer")
+    imus: list[Imu] = []
+    temps: list[Temperature] = []
+    diags: list[DiagnosticArray] = []
+    obs.create_subscription(Imu, "imu/data_raw", imus.append, reliable(2000))
+    obs.create_subscription(Temperature, "imu/temperature", temps.append, reliable(2000))
+    obs.create_subscription(DiagnosticArray, "/diagnostics", diags.append, reliable(10))
+    ros.add(_node(ros, rate_hz=300.0, temperature_rate_hz=300.0, latency_budget_s=0.02))
+    assert ros.spin_until(lambda: len(imus) > 400 and len(temps) > 400 and diags, 15.0)
+    n = min(len(imus), len(temps)) - 10
+    assert [_ns(m) for m in temps[:n]] == [_ns(m) for m in imus[:n]]
+    kv = {k.key: k.value for k in diags[-1].status[0].values}
+    assert kv["batch_samples"] == "6" and float(kv["publish_period_ms"]) == pytest.approx(20.0)
 
 
 def _ns(msg: Any) -> int:

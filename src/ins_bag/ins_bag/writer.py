@@ -13,6 +13,10 @@ What a file holds (what ``ros2 bag`` with the MCAP storage plugin writes, and wh
   the ``rosbag2`` record (``serialized_metadata``: rosbag2's bag metadata YAML, version 9);
 - chunks compressed with ``none``, ``lz4`` or ``zstd``, with message indexes and a summary.
 
+The records are written by :mod:`ins_bag.mcap_writer` (our own MCAP record layer,
+:mod:`ins_bag.mcap_records`; the ``mcap`` package is only a reader in the tests); the
+``rosbag2`` record's YAML comes from :mod:`ins_bag.rosbag2_metadata`.
+
 Crash safety: the header is written and flushed (and fsync'ed) when the file is opened; the open
 chunk is closed and flushed at least every ``flush_period_s`` of wall time (and whenever it grows
 past ``chunk_size``), so a killed process loses at most about ``flush_period_s`` of messages and
@@ -32,198 +36,25 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
-import struct
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
 import numpy as np
-import yaml
-from mcap.opcode import Opcode
-from mcap.records import MessageIndex
-from mcap.writer import CompressionType
-from mcap.writer import Writer as _McapWriter
 from numpy.typing import NDArray
 
 from ins_bag.errors import BagWriteError
+from ins_bag.mcap_writer import COMPRESSIONS, McapWriter
 from ins_bag.qos import OfferedQos, dump_qos
+from ins_bag.rosbag2_metadata import FileStats, TopicInfo, rosbag2_metadata_yaml
 from ins_bag.schema import has_header, message_definition, normalize_type, type_hash
+from ins_common.cdr import header_stamp_ns, header_stamps_ns
 
-__all__ = ["COMPRESSIONS", "BagWriter", "header_stamp_ns", "rosbag2_metadata_yaml"]
+__all__ = ["COMPRESSIONS", "BagWriter", "header_stamp_ns"]
 
-COMPRESSIONS: dict[str, CompressionType] = {
-    "none": CompressionType.NONE,
-    "lz4": CompressionType.LZ4,
-    "zstd": CompressionType.ZSTD,
-}
-LIBRARY = "ins_bag/0.1.0 (mcap-python)"
-ROS_DISTRO = "jazzy"
-
-
-def header_stamp_ns(cdr: bytes) -> int | None:
-    """The ``header.stamp`` of a CDR message whose first field is a ``std_msgs/Header``."""
-    if len(cdr) < 12:
-        return None
-    fmt = "<iI" if cdr[1] & 1 else ">iI"  # encapsulation: 0x0001 little endian, 0x0000 big
-    sec, nanosec = struct.unpack_from(fmt, cdr, 4)
-    t = sec * 1_000_000_000 + nanosec
-    return t if t >= 0 else 0
-
-
-# Message record as laid out in a chunk: opcode, record length, then the Message fields
-# (channel id u16, sequence u32, log time u64, publish time u64) and the data.
-_MSG_HEAD = np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"),
-                      ("log", "<u8"), ("pub", "<u8")])
-_MSG_HEAD_SIZE = _MSG_HEAD.itemsize  # 31 = 9 (record prefix) + 22 (message fields)
-assert _MSG_HEAD_SIZE == 31
-
-
-class _PackedMessageIndex(MessageIndex):
-    """A chunk's message index for one channel, its entries kept as numpy blocks.
-
-    Writes the same record as :class:`mcap.records.MessageIndex` (which packs each entry with
-    two ``struct.pack`` calls, the cost that dominates large batches). Entries the library
-    appends to ``records`` (``write`` between batches) are moved into the blocks in order.
-    """
-
-    def __init__(self, channel_id: int, records: list[tuple[int, int]]) -> None:
-        super().__init__(channel_id=channel_id, records=records)
-        self.blocks: list[NDArray[np.uint64]] = []
-
-    def extend(self, log_times: NDArray[np.int64], offsets: NDArray[np.int64]) -> None:
-        self._take_records()
-        block = np.empty((len(log_times), 2), dtype="<u8")
-        block[:, 0] = log_times
-        block[:, 1] = offsets
-        self.blocks.append(block)
-
-    def _take_records(self) -> None:
-        if self.records:
-            self.blocks.append(np.array(self.records, dtype="<u8").reshape(-1, 2))
-            self.records.clear()  # the same list object: add_message() looks it up each time
-
-    def write(self, stream: Any) -> None:
-        self._take_records()
-        n = sum(len(b) for b in self.blocks)
-        stream.start_record(Opcode.MESSAGE_INDEX)
-        stream.write(struct.pack("<HI", self.channel_id, n * 16))
-        for b in self.blocks:
-            stream.write(b.tobytes())
-        stream.finish_record()
-
-
-def _period(lens: NDArray[np.int64], longest: int = 8) -> int:
-    """The shortest period (<= ``longest``) of the message sizes, 0 if there is none."""
-    n = len(lens)
-    for p in range(1, min(longest, n) + 1):
-        q = (n // p) * p
-        if bool((lens[:q].reshape(-1, p) == lens[:p]).all()):
-            return p
-    return 0
-
-
-def _records_periodic(head: NDArray[Any], datas: Sequence[bytes], lens: NDArray[np.int64]) -> bytes:
-    """Message records whose sizes repeat with period ``len(lens)``: a few numpy copies."""
-    p = len(lens)
-    rows = len(datas) // p
-    hs = _MSG_HEAD_SIZE
-    width = int(lens.sum()) + p * hs  # bytes of one period of records
-    out = np.empty((rows, width), dtype=np.uint8)
-    hv = np.frombuffer(head.tobytes(), np.uint8).reshape(rows, p * hs)
-    dv = np.frombuffer(b"".join(datas), np.uint8).reshape(rows, -1)
-    at = d = 0
-    for j in range(p):
-        k = int(lens[j])
-        out[:, at:at + hs] = hv[:, j * hs:(j + 1) * hs]
-        out[:, at + hs:at + hs + k] = dv[:, d:d + k]
-        at += hs + k
-        d += k
-    return out.tobytes()
-
-
-def _records_joined(head: NDArray[Any], datas: Sequence[bytes]) -> bytes:
-    """Message records of any sizes: header slices and data joined."""
-    n = len(datas)
-    hb = head.tobytes()
-    hs = _MSG_HEAD_SIZE
-    parts: list[bytes] = [b""] * (2 * n)
-    parts[0::2] = map(hb.__getitem__, map(slice, range(0, n * hs, hs),
-                                          range(hs, (n + 1) * hs, hs)))
-    parts[1::2] = datas
-    return b"".join(parts)
-
-
-@dataclass
-class _TopicInfo:
-    topic: str
-    msgtype: str  # pkg/msg/Type
-    qos: list[OfferedQos]
-    definition: str
-    count: int = 0
-    header: bool = False
-
-
-@dataclass
-class _FileStats:
-    path: Path
-    start_ns: int | None = None
-    end_ns: int | None = None
-    count: int = 0
-    per_topic: dict[str, int] = field(default_factory=dict)
-
-
-def rosbag2_metadata_yaml(
-    files: Sequence[_FileStats], topics: Mapping[str, _TopicInfo], compression: str
-) -> str:
-    """rosbag2's ``BagMetadata`` (version 9) as YAML, for the ``rosbag2`` metadata record."""
-    starts = [f.start_ns for f in files if f.start_ns is not None]
-    ends = [f.end_ns for f in files if f.end_ns is not None]
-    start = min(starts) if starts else 0
-    duration = (max(ends) - start) if ends else 0
-    counts: dict[str, int] = {}
-    for f in files:
-        for t, n in f.per_topic.items():
-            counts[t] = counts.get(t, 0) + n
-    doc: dict[str, Any] = {
-        "version": 9,
-        "storage_identifier": "mcap",
-        "duration": {"nanoseconds": int(duration)},
-        "starting_time": {"nanoseconds_since_epoch": int(start)},
-        "message_count": int(sum(f.count for f in files)),
-        "topics_with_message_count": [
-            {
-                "topic_metadata": {
-                    "name": info.topic,
-                    "type": info.msgtype,
-                    "serialization_format": "cdr",
-                    "offered_qos_profiles": [q.as_dict() for q in info.qos],
-                    "type_description_hash": type_hash(info.msgtype),
-                },
-                "message_count": int(counts.get(info.topic, 0)),
-            }
-            for info in topics.values()
-        ],
-        # Chunk compression is a storage setting in rosbag2's MCAP plugin, not bag compression.
-        "compression_format": "",
-        "compression_mode": "",
-        "relative_file_paths": [f.path.name for f in files],
-        "files": [
-            {
-                "path": f.path.name,
-                "starting_time": {"nanoseconds_since_epoch": int(f.start_ns or 0)},
-                "duration": {"nanoseconds": int((f.end_ns or 0) - (f.start_ns or 0))},
-                "message_count": int(f.count),
-            }
-            for f in files
-        ],
-        "custom_data": {"ins_bag.chunk_compression": compression},
-        "ros_distro": ROS_DISTRO,
-    }
-    text: str = yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
-    return text
+LIBRARY = "ins_bag/0.2.0"
 
 
 def _write_error(path: Path, exc: OSError) -> BagWriteError:
@@ -279,11 +110,11 @@ class BagWriter:
         self._split_size = int(split_size_bytes)
         self._split_duration_ns = int(split_duration_s * 1e9)
         self._overwrite = overwrite
-        self._topics: dict[str, _TopicInfo] = {}
+        self._topics: dict[str, TopicInfo] = {}
         self._metadata: list[tuple[str, dict[str, str]]] = []
-        self._files: list[_FileStats] = []
+        self._files: list[FileStats] = []
         self._stream: IO[bytes] | None = None
-        self._mcap: _McapWriter | None = None
+        self._mcap: McapWriter | None = None
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}
         self._dirty = False
@@ -335,7 +166,7 @@ class BagWriter:
             header = has_header(full)
         except Exception:  # no .msg installed: schema came from another bag
             header = False
-        info = _TopicInfo(topic=topic, msgtype=full, qos=list(qos), definition=text,
+        info = TopicInfo(topic=topic, msgtype=full, qos=list(qos), definition=text,
                           header=header)
         self._topics[topic] = info
         self._guard(lambda: self._register(info))
@@ -424,36 +255,19 @@ class BagWriter:
         lens = np.fromiter(map(len, datas), dtype=np.int64, count=n)
         lt = np.maximum(np.asarray(log_times_ns, dtype=np.int64), 0)
         pt = self._publish_times(topics, uniq, datas, lens, log_times_ns, publish_times_ns)
-        head = np.empty(n, dtype=_MSG_HEAD)
-        head["op"] = int(Opcode.MESSAGE)
-        head["len"] = lens + (_MSG_HEAD_SIZE - 9)
         if len(uniq) == 1:
-            head["cid"] = self._channel_ids[topics[0]]
+            cid_arr = np.full(n, self._channel_ids[topics[0]], dtype=np.uint16)
         else:
-            head["cid"] = np.fromiter(map(self._channel_ids.__getitem__, topics),
-                                      dtype=np.uint16, count=n)
-        head["seq"] = 0 if sequences is None else np.asarray(sequences, np.int64) & 0xFFFFFFFF
-        head["log"] = lt
-        head["pub"] = pt
-        sizes = lens + _MSG_HEAD_SIZE
+            cid_arr = np.fromiter(map(self._channel_ids.__getitem__, topics),
+                                  dtype=np.uint16, count=n)
+        seq = 0 if sequences is None else np.asarray(sequences, np.int64) & 0xFFFFFFFF
         mcap = self._mcap
         assert mcap is not None
-        builder = getattr(mcap, "_Writer__chunk_builder")  # noqa: B009 - name-mangled
-        i = 0
-        while i < n:
-            # as write(): the chunk is closed after the message that takes it past chunk_size
-            base = builder.count
-            ends = base + np.cumsum(sizes[i:])
-            over = int(np.searchsorted(ends, self._chunk_size, side="right"))
-            j = min(n, i + over + 1)
-            offsets = np.concatenate([[base], ends[: j - i - 1]])
-            self._guard(lambda i=i, j=j, offsets=offsets: self._append_records(
-                builder, topics[i:j], datas[i:j], head[i:j], lens[i:j], lt[i:j], offsets))
-            i = j
+        self._guard(lambda: mcap.add_messages(cid_arr, lt, pt, seq, datas, lens))
         cur = self._files[-1]
         for t in uniq:
             k = n if len(uniq) == 1 else int(np.count_nonzero(
-                head["cid"] == self._channel_ids[t]))
+                cid_arr == self._channel_ids[t]))
             self._topics[t].count += k
             cur.per_topic[t] = cur.per_topic.get(t, 0) + k
         cur.count += n
@@ -483,74 +297,13 @@ class BagWriter:
             else:
                 flags = {t: self._topics[t].header for t in uniq}
                 hdr = np.fromiter((flags[t] for t in topics), dtype=np.bool_, count=len(topics))
-            buf = np.frombuffer(b"".join(datas), dtype=np.uint8)
-            starts = np.concatenate([[0], np.cumsum(lens)[:-1]])
-            ok = hdr & (lens >= 12)
-            little = np.zeros(len(topics), dtype=np.bool_)
-            little[ok] = (buf[starts[ok] + 1] & 1).astype(np.bool_)
-            sel = np.flatnonzero(ok & little)
-            raw = buf[starts[sel, None] + np.arange(4, 12)].copy()
-            sec = raw[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
-            nsec = raw[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
+            stamps = header_stamps_ns(datas, lens)
             pt = given.copy()
-            pt[sel] = np.maximum(sec * 1_000_000_000 + nsec, 0)
-            for k in np.flatnonzero(ok & ~little).tolist():  # big-endian CDR: rare
-                stamp = header_stamp_ns(datas[k])
-                if stamp is not None:
-                    pt[k] = stamp
+            sel = hdr & (stamps >= 0)
+            pt[sel] = stamps[sel]
         if (pt < 0).any():
             raise BagWriteError("write_many: publish times must be >= 0")
         return pt
-
-    def _append_records(
-        self,
-        builder: Any,
-        topics: Sequence[str],
-        datas: Sequence[bytes],
-        head: NDArray[Any],
-        lens: NDArray[np.int64],
-        lt: NDArray[np.int64],
-        offsets: NDArray[np.int64],
-    ) -> None:
-        """Message records into the mcap writer's open chunk, then close it if it is full."""
-        mcap = self._mcap
-        assert mcap is not None
-        n = len(datas)
-        if n == 0:
-            return
-        p = _period(lens)
-        m = (n // p) * p if p else 0  # messages in whole periods: numpy copies
-        blob = _records_periodic(head[:m], datas[:m], lens[:p]) if m else b""
-        if m < n:
-            blob += _records_joined(head[m:], datas[m:])
-        assert builder.count == int(offsets[0])
-        builder.record_writer.write(blob)
-        lo, hi = int(lt.min()), int(lt.max())
-        builder.message_start_time = lo if builder.num_messages == 0 else min(
-            builder.message_start_time, lo)
-        builder.message_end_time = max(builder.message_end_time, hi)
-        builder.num_messages += n
-        cids = head["cid"]
-        indices = builder.message_indices
-        ids, first, counts = np.unique(cids, return_index=True, return_counts=True)
-        order = np.argsort(first)  # first appearance in the chunk, as add_message()
-        channels = ids[order].tolist()
-        for cid in channels:
-            sel = np.flatnonzero(cids == cid) if len(channels) > 1 else slice(None)
-            idx = indices.get(cid)
-            if idx is None or not isinstance(idx, _PackedMessageIndex):
-                idx = _PackedMessageIndex(cid, [] if idx is None else idx.records)
-                indices[cid] = idx
-            idx.extend(lt[sel], offsets[sel])
-        stats = getattr(mcap, "_Writer__statistics")  # noqa: B009 - name-mangled
-        stats.message_start_time = lo if stats.message_count == 0 else min(
-            stats.message_start_time, lo)
-        stats.message_end_time = max(stats.message_end_time, hi)
-        for cid, k in zip(ids.tolist(), counts.tolist(), strict=True):
-            stats.channel_message_counts[cid] += k
-        stats.message_count += n
-        # closes the chunk once it is past chunk_size, as add_message() does
-        getattr(mcap, "_Writer__maybe_finalize_chunk")()  # noqa: B009 - name-mangled
 
     def maybe_flush(self, now: float | None = None) -> bool:
         """Flush if the flush period has passed since the last flush; True when it flushed."""
@@ -640,11 +393,11 @@ class BagWriter:
                 + (" (does the directory exist?)" if exc.errno == errno.ENOENT else "")
             ) from None
         self._stream = stream
-        self._files.append(_FileStats(path=path))
+        self._files.append(FileStats(path=path))
         self._schema_ids = {}
         self._channel_ids = {}
-        self._mcap = _McapWriter(stream, chunk_size=self._chunk_size,
-                                 compression=COMPRESSIONS[self.compression])
+        self._mcap = McapWriter(stream, chunk_size=self._chunk_size,
+                                compression=self.compression)
         mcap = self._mcap
         self._guard(lambda: mcap.start(profile="ros2", library=LIBRARY))
         self._guard(self._flush_stream)  # the file is a readable MCAP from now on
@@ -655,20 +408,20 @@ class BagWriter:
         self._guard(self._flush_stream)
         self._last_flush = time.monotonic()
 
-    def _register(self, info: _TopicInfo) -> None:
+    def _register(self, info: TopicInfo) -> None:
         mcap = self._mcap
         assert mcap is not None
         sid = self._schema_ids.get(info.msgtype)
         if sid is None:
-            sid = mcap.register_schema(info.msgtype, "ros2msg", info.definition.encode("utf-8"))
+            sid = mcap.add_schema(info.msgtype, "ros2msg", info.definition.encode("utf-8"))
             self._schema_ids[info.msgtype] = sid
-        self._channel_ids[info.topic] = mcap.register_channel(
+        self._channel_ids[info.topic] = mcap.add_channel(
             info.topic, "cdr", sid,
             {"offered_qos_profiles": dump_qos(info.qos),
              "topic_type_hash": type_hash(info.msgtype)},
         )
 
-    def _split_due(self, cur: _FileStats, log_time_ns: int) -> bool:
+    def _split_due(self, cur: FileStats, log_time_ns: int) -> bool:
         if cur.count == 0:
             return False
         if self._split_duration_ns and cur.start_ns is not None and (
@@ -692,7 +445,7 @@ class BagWriter:
         self._flush_stream()
         self._stream.close()
 
-    def _topics_in(self, f: _FileStats) -> dict[str, _TopicInfo]:
+    def _topics_in(self, f: FileStats) -> dict[str, TopicInfo]:
         return {t: i for t, i in self._topics.items() if t in self._channel_ids}
 
     def _rotate(self) -> None:

@@ -10,12 +10,17 @@ With ``backend: sim`` it also publishes ``sim/truth`` (nav_msgs/Odometry, ``odom
 ``base_link``, reliable) at ``sim_truth_rate_hz``: the truth the board was simulated from, at
 IMU sample instants and with those samples' stamps (see ``sim_truth``).
 
-A timer (``publish_period_s``) takes every sample the source has made available and publishes
-them in a batch (one read per tick, more only while the source catches up after a stall, so a
-sample arrives within about one period of its stamp); stamps are the sample clock
-(``t0 + n / rate``), never the publish time. A batch is serialised at once
-(``cdr.BatchEncoder``, byte-identical to rclpy's serialisation of the same messages) and
-published as serialised messages: per sample only the publish calls are left in Python.
+Samples go out within ``latency_budget_s`` of their stamps: a timer on the steady clock ticks
+in phase with the sample clock, every ``k`` samples, the largest batch the budget allows
+(:mod:`ins_daq_driver.pacing`: 300 Hz and 2 ms, a tick per sample; 2 kHz, 4 samples); each tick
+takes what the source has made available (more only while it catches up after a stall); stamps
+are the sample clock (``t0 + n / rate``), never the publish time. ``imu/temperature`` goes out
+at ``temperature_rate_hz``: the temperature of every m-th sample (m = rate_hz /
+temperature_rate_hz, by sample index, same stamp), published just before that IMU sample. A
+batch is serialised at once (:class:`ins_common.cdr.Encoder`, the templates in
+:mod:`ins_daq_driver.encoders`) and published as serialised messages: per sample only the
+publish calls are left in Python. ``/diagnostics`` (``diagnostics_period_s``, 1 Hz) also says
+how late the ticks came against the sample clock.
 
 Time origin: ``t0`` is the ROS time at start, or, for the simulated board,
 ``sim_start_time_s`` when it is set (> 0): simulated time t = 0 is then that ROS time (epoch
@@ -33,15 +38,14 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, Temperature
 from std_msgs.msg import String
 
@@ -52,7 +56,8 @@ from ins_common.ros.params import Param, declare_parameters
 from ins_common.ros.qos import depth_for, reliable
 from ins_common.ros.runner import run_node
 from ins_daq_driver.board import CHANNEL_NAMES, Board, load_board
-from ins_daq_driver.cdr import BatchEncoder, locate
+from ins_daq_driver.encoders import imu_encoder, temperature_encoder, truth_encoder
+from ins_daq_driver.pacing import Pacing
 from ins_daq_driver.sim_source import SimSource
 from ins_daq_driver.sim_truth import TruthBlock, TruthTap
 from ins_daq_driver.source import DaqBlock, DaqSource
@@ -68,6 +73,9 @@ MAX_START_LAG_S = 0.5
 MAX_CATCH_UP_FACTOR = 4.0
 #: ... and at most this much data at once (plus one source block), s.
 MAX_CATCH_UP_BURST_S = 1.0
+#: Publish ticks all later than this after their place on the sample clock (over one
+#: diagnostics period) re-align the timer, s.
+MAX_TICK_LATE_S = 0.0005
 
 PARAMS: list[Param] = [
     Param("backend", str, "data source: sim (simulated board) or nidaqmx (NI card)",
@@ -83,7 +91,11 @@ PARAMS: list[Param] = [
           min=0.0, max=10.0),
     Param("temperature_stddev", float, "1-sigma of imu/temperature (variance = square), degC",
           min=0.0, max=100.0),
-    Param("publish_period_s", float, "publish timer period, s", min=0.001, max=0.1),
+    Param("latency_budget_s", float,
+          "longest wait from a sample's stamp to its publication (sets the batch), s",
+          min=0.0005, max=0.1),
+    Param("temperature_rate_hz", float, "rate of imu/temperature, Hz (>= rate_hz: every sample)",
+          min=0.1, max=2000.0),
     Param("diagnostics_period_s", float, "period of /diagnostics, s", min=0.1, max=60.0),
     Param("device", str, "NI device name (NI MAX), e.g. Dev1"),
     Param("ni_buffer_s", float, "NI input buffer length, s", min=10.0, max=600.0),
@@ -120,102 +132,6 @@ def resolve_board_file(name: str) -> Path:
             raise ConfigError(f"parameter 'board_file': no such file: {p}")
         return p
     return config_path(PACKAGE, name)
-
-
-Setter = Callable[[Any, Any], None]
-
-
-def batch_encoder(make: Callable[[], Any], fields: dict[str, tuple[Setter, Any, str, int]]
-                  ) -> BatchEncoder:
-    """A :class:`BatchEncoder` for the messages ``make()`` returns, whose fields ``name`` are
-    set by ``setter(msg, value)``; ``value`` is a sentinel used to find the field's offset (for
-    a vector, its first component: the others follow it, ``count`` values of ``dtype``)."""
-    template = serialize_message(make())
-    marked: dict[str, bytes] = {}
-    sentinels: dict[str, bytes] = {}
-    for name, (setter, value, dtype, _count) in fields.items():
-        msg = make()
-        setter(msg, value)
-        marked[name] = serialize_message(msg)
-        sentinels[name] = np.array(value, dtype=dtype).tobytes()
-    offsets = locate(template, marked, sentinels)
-    return BatchEncoder(template, {name: (offsets[name], dtype, count)
-                                   for name, (_s, _v, dtype, count) in fields.items()})
-
-
-def _set_sec(m: Any, v: Any) -> None:
-    m.header.stamp.sec = v
-
-
-def _set_nanosec(m: Any, v: Any) -> None:
-    m.header.stamp.nanosec = v
-
-
-def _stamp_fields() -> dict[str, tuple[Setter, Any, str, int]]:
-    # Sentinels: values that occur nowhere else in the message.
-    return {"sec": (_set_sec, 0x5A3C1E0F, "<i4", 1),
-            "nanosec": (_set_nanosec, 987_654_321, "<u4", 1)}
-
-
-def imu_encoder(frame_id: str, accel_var: float, rate_var: float) -> BatchEncoder:
-    """``imu/data_raw`` batches: fields sec, nanosec, accel (3), rate (3)."""
-
-    def make() -> Imu:
-        m = Imu()
-        m.header.frame_id = frame_id
-        m.orientation.w = 1.0
-        m.orientation_covariance[0] = -1.0
-        for i in (0, 4, 8):
-            m.linear_acceleration_covariance[i] = accel_var
-            m.angular_velocity_covariance[i] = rate_var
-        return m
-
-    def set_accel(m: Any, v: Any) -> None:
-        m.linear_acceleration.x = v
-
-    def set_rate(m: Any, v: Any) -> None:
-        m.angular_velocity.x = v
-
-    return batch_encoder(make, {**_stamp_fields(), "accel": (set_accel, 1.234567e-201, "<f8", 3),
-                                "rate": (set_rate, 7.654321e-203, "<f8", 3)})
-
-
-def temperature_encoder(frame_id: str, variance: float) -> BatchEncoder:
-    """``imu/temperature`` batches: fields sec, nanosec, temperature."""
-
-    def make() -> Temperature:
-        m = Temperature()
-        m.header.frame_id = frame_id
-        m.variance = variance
-        return m
-
-    def set_temp(m: Any, v: Any) -> None:
-        m.temperature = v
-
-    return batch_encoder(make, {**_stamp_fields(),
-                                "temperature": (set_temp, 3.14159e-205, "<f8", 1)})
-
-
-def truth_encoder() -> BatchEncoder:
-    """``sim/truth`` batches (Odometry odom → base_link, covariances zero: truth is exact):
-    fields sec, nanosec, pose (position x, y, z and orientation x, y, z, w), twist (linear,
-    angular)."""
-
-    def make() -> Odometry:
-        m = Odometry()
-        m.header.frame_id = "odom"
-        m.child_frame_id = "base_link"
-        m.pose.pose.orientation.w = 1.0
-        return m
-
-    def set_pose(m: Any, v: Any) -> None:
-        m.pose.pose.position.x = v
-
-    def set_twist(m: Any, v: Any) -> None:
-        m.twist.twist.linear.x = v
-
-    return batch_encoder(make, {**_stamp_fields(), "pose": (set_pose, 1.234567e-201, "<f8", 7),
-                                "twist": (set_twist, 7.654321e-203, "<f8", 6)})
 
 
 def make_source(values: dict[str, Any], board: Board) -> DaqSource:
@@ -283,24 +199,35 @@ class DaqNode(Node):
             self._enc_truth = truth_encoder()
 
         self._published = 0
+        self._temps_published = 0
         self._expected_index = 0
         self._gaps = 0
         self._saturated = np.zeros(7, dtype=np.int64)
         self._window_start = time.monotonic()
         self._window_count = 0
         self._closed = False
-        # Read again in the same tick only while the source is catching up (a full block), and
-        # then no faster than MAX_CATCH_UP_FACTOR x real time (see _on_tick).
-        self._catch_up = max(2, 2 * math.ceil(rate * v["publish_period_s"]))
         self._last_tick = time.monotonic()
         self._credit = 0.0
         self._start_lag_s = 0.0
         self._start_source()
+        rate = self.source.rate_hz  # as running (the NI card may round it)
+        # Every temp_every-th sample (by sample index) also goes out on imu/temperature.
+        self._temp_every = max(1, round(rate / v["temperature_rate_hz"]))
+        self.pacing = Pacing(rate, v["latency_budget_s"])
+        # Read again in the same tick only while the source is catching up (a full block), and
+        # then no faster than MAX_CATCH_UP_FACTOR x real time (see _on_tick).
+        self._catch_up = 2 * self.pacing.batch + 1
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)  # the sim source's clock
+        self._tick_timer: Any = None
+        self._align_timer: Any = None
+        self._phase_min_ns = math.inf  # earliest tick against its place, this diagnostics window
+        self._phase_max_ns = -math.inf
+        self._realigned = 0
+        self._schedule_ticks()
         self.get_logger().info(
-            f"{v['backend']} source running at {self.source.rate_hz:g} Hz "
-            f"(board {self.board.board_id}: {self.board_path})"
+            f"{v['backend']} source running at {rate:g} Hz, published in batches of "
+            f"{self.pacing.batch} (board {self.board.board_id}: {self.board_path})"
         )
-        self.create_timer(v["publish_period_s"], self._on_tick)
         self.create_timer(v["diagnostics_period_s"], self._on_diagnostics)
 
     def _start_source(self) -> None:
@@ -327,7 +254,45 @@ class DaqNode(Node):
         self._start_at_ns = t0_ns
         self.source.start(t0_ns, mono0_ns=self.source.now_ns() + (t0_ns - ros_now_ns))
 
+    def _sample_clock(self) -> tuple[SimSource, int] | None:
+        """The source and when its sample 0 is due on its (steady) clock, if it says so."""
+        src = self.source
+        if isinstance(src, SimSource) and src.mono0_ns is not None:
+            return src, src.mono0_ns
+        return None
+
+    def _schedule_ticks(self) -> None:
+        """The publish timer: on the sample clock (a one-shot timer starts it in phase) when the
+        source's clock is known, else free-running (the NI card: its reader thread's blocks)."""
+        if self._tick_timer is not None:
+            self.destroy_timer(self._tick_timer)
+            self._tick_timer = None
+        clock = self._sample_clock()
+        if clock is None:
+            self._tick_timer = self.create_timer(self.pacing.period_s, self._on_tick,
+                                                 clock=self._steady)
+            return
+        src, mono0 = clock
+        now = src.now_ns()
+        delay_ns = self.pacing.first_tick_ns(now, mono0) - now
+        self._align_timer = self.create_timer(max(delay_ns, 10_000) / 1e9, self._on_align,
+                                              clock=self._steady)
+
+    def _on_align(self) -> None:
+        if self._align_timer is None:
+            return
+        self.destroy_timer(self._align_timer)
+        self._align_timer = None
+        self._tick_timer = self.create_timer(self.pacing.period_s, self._on_tick,
+                                             clock=self._steady)
+        self._on_tick()
+
     def _on_tick(self) -> None:
+        clock = self._sample_clock()
+        if clock is not None:
+            err = self.pacing.phase_error_ns(clock[0].now_ns(), clock[1])
+            self._phase_min_ns = min(self._phase_min_ns, err)
+            self._phase_max_ns = max(self._phase_max_ns, err)
         # A token bucket: MAX_CATCH_UP_FACTOR x real time of samples, at most
         # MAX_CATCH_UP_BURST_S of them at once (plus one source block).
         now = time.monotonic()
@@ -353,14 +318,29 @@ class DaqNode(Node):
         if volts.min() < self._v_lo or volts.max() > self._v_hi:
             self._saturated += self.board.saturated(volts).sum(axis=0)
         accel, rate, temp = self.board.volts_to_imu(volts)
-        sec, nanosec = np.divmod(block.t_ns, 1_000_000_000)
-        imu_b = self._enc_imu.encode({"sec": sec, "nanosec": nanosec, "accel": accel,
-                                      "rate": rate}, n)
-        temp_b = self._enc_temp.encode({"sec": sec, "nanosec": nanosec, "temperature": temp}, n)
-        pub_imu, pub_temp = self.pub_imu.publish, self.pub_temp.publish
-        for bi, bt in zip(imu_b, temp_b, strict=True):
-            pub_imu(bi)
-            pub_temp(bt)
+        imu_b = self._enc_imu.encode(block.t_ns, {"linear_acceleration": accel,
+                                                  "angular_velocity": rate})
+        pub_imu = self.pub_imu.publish
+        every = self._temp_every
+        first = (-block.first_index) % every  # the block's first sample index that is k·every
+        if every == 1 or first < n:
+            # A temperature goes out before the IMU sample of the same stamp, so a subscriber
+            # holding IMU samples for it has it when the sample arrives.
+            k = np.arange(first, n, every)
+            temp_b = self._enc_temp.encode(block.t_ns[k], {"temperature": temp[k]})
+            pub_temp = self.pub_temp.publish
+            at = k.tolist()
+            j, nxt = 0, at[0]
+            for i, bi in enumerate(imu_b):
+                if i == nxt:
+                    pub_temp(temp_b[j])
+                    j += 1
+                    nxt = at[j] if j < len(at) else -1
+                pub_imu(bi)
+            self._temps_published += len(at)
+        else:
+            for bi in imu_b:
+                pub_imu(bi)
         self._published += n
         self._window_count += n
         if self._truth is not None:
@@ -369,11 +349,10 @@ class DaqNode(Node):
                 self._publish_truth(tb, block)
 
     def _publish_truth(self, tb: TruthBlock, block: DaqBlock) -> None:
-        sec, nanosec = np.divmod(block.t_ns[tb.index - block.first_index], 1_000_000_000)
-        pose = np.concatenate([tb.pos_n_m, tb.quat_nb_xyzw], axis=1)
-        twist = np.concatenate([tb.vel_b_m_s, tb.rate_b_rad_s], axis=1)
-        for data in self._enc_truth.encode({"sec": sec, "nanosec": nanosec, "pose": pose,
-                                            "twist": twist}, len(tb)):
+        t_ns = block.t_ns[tb.index - block.first_index]
+        for data in self._enc_truth.encode(t_ns, {
+                "position": tb.pos_n_m, "orientation": tb.quat_nb_xyzw,
+                "linear": tb.vel_b_m_s, "angular": tb.rate_b_rad_s}):
             self.pub_truth.publish(data)
 
     def _on_diagnostics(self) -> None:
@@ -406,10 +385,29 @@ class DaqNode(Node):
             "board_file": str(self.board_path),
             "start_lag_s": round(self._start_lag_s, 3),
             "backlog_s": round(backlog_s, 3),
+            "temperatures_published": self._temps_published,
+            "temperature_rate_hz": round(self.source.rate_hz / self._temp_every, 3),
+            "batch_samples": self.pacing.batch,
+            "publish_period_ms": round(self.pacing.period_s * 1e3, 3),
         }
+        values.update(self._phase_report())
         for k, name in enumerate(CHANNEL_NAMES):
             values[f"saturated_{name}"] = int(self._saturated[k])
         self.diag.publish(level, msg, values)
+
+    def _phase_report(self) -> dict[str, object]:
+        """The ticks' phase against the sample clock over the last window; re-aligns the timer
+        when the earliest tick drifted out of place (see :mod:`ins_daq_driver.pacing`)."""
+        lo, hi = self._phase_min_ns, self._phase_max_ns
+        self._phase_min_ns, self._phase_max_ns = math.inf, -math.inf
+        if not math.isfinite(lo):
+            return {}
+        margin_ns = self.pacing.margin_s * 1e9
+        if (lo < -margin_ns / 2 or lo > MAX_TICK_LATE_S * 1e9) and self._align_timer is None:
+            self._realigned += 1
+            self._schedule_ticks()
+        return {"tick_late_min_ms": round(lo / 1e6, 3), "tick_late_max_ms": round(hi / 1e6, 3),
+                "tick_realigned": self._realigned}
 
     def close(self) -> None:
         if not self._closed:

@@ -306,6 +306,12 @@ class SimSource(DaqSource):
         """The source's monotonic clock, ns (the clock ``start``'s ``mono0_ns`` refers to)."""
         return self._mono()
 
+    @property
+    def mono0_ns(self) -> int | None:
+        """When sample 0 becomes available on :meth:`now_ns`'s clock (None before start): sample
+        n then becomes available at ``mono0_ns + n · 1e9 / rate_hz``."""
+        return self._mono0
+
     def due(self) -> int:
         """Samples that are due by now but not yet delivered."""
         if self._mono0 is None or self._stopped:
