@@ -11,12 +11,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import signal
 import sys
-import threading
 from collections.abc import Sequence
 
 from ins_common.errors import InsError
+from ins_common.ros.signals import exit_on_signals_while_starting
 
 __all__ = ["COMMANDS", "main"]
 
@@ -34,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "allan": ("ins_calib.allan_cli", "Allan deviation and noise terms of a static recording"),
     "simulate": ("ins_calib.simulate", "write a recording of the simulated board offline"),
     "cockpit": ("ins_cockpit.cli", "the live cockpit page: horizon, compass, track, buttons"),
+    "cockpit": ("ins_cockpit.cli", "the live cockpit page: horizon, compass, track, buttons"),
 }
 
 
@@ -49,26 +49,6 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-class _EarlyStop:
-    """Records SIGINT/SIGTERM/SIGHUP until :meth:`restore` (main thread only)."""
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-        self._old: dict[int, object] = {}
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-                self._old[sig] = signal.signal(sig, self._handler)
-
-    def _handler(self, signum: int, frame: object) -> None:
-        if self.signum is None:
-            self.signum = signum
-
-    def restore(self) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old if old is not None else signal.SIG_DFL)  # type: ignore[arg-type]
-        self._old.clear()
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     # Localhost-only DDS discovery unless the user chose otherwise (INTERFACE.md).
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -77,17 +57,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args_list and args_list[0] in COMMANDS:
         name = args_list[0]
         # A stop signal while the subcommand's modules load (rclpy, numpy: a second or more)
-        # is remembered and ends the command before it starts anything, with exit code 0.
-        early = _EarlyStop()
+        # ends ``ins`` at once with exit code 0 (nothing is open yet); the subcommand then
+        # installs its own handling (StopSignals) or runs with the process's dispositions.
+        startup = exit_on_signals_while_starting()
         try:
             module = importlib.import_module(COMMANDS[name][0])
             sub = argparse.ArgumentParser(prog=f"ins {name}", description=COMMANDS[name][1])
             module.add_arguments(sub)
             args = sub.parse_args(args_list[1:])
         finally:
-            early.restore()
-        if early.signum is not None:
-            return 0
+            startup.end()
         try:
             code: int = module.run(args)
             sys.stdout.flush()
