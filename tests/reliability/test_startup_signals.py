@@ -2,13 +2,16 @@
 numpy and numba, SIGINT/SIGTERM/SIGHUP end it with exit code 0 and no traceback
 (``ins_common.ros.entry`` installs the start-up handling before any heavy import).
 
-Two moments, both found by condition, not by sleeping: as soon as the process catches the three
-signals (``/proc/PID/status``), and once rclpy's extension is mapped into it (``/proc/PID/maps``)
-but before the program says it runs.
+Three moments, each found by condition, not by sleeping: as soon as the process catches the
+three signals (``/proc/PID/status``); once rclpy's extension is mapped into it
+(``/proc/PID/maps``); once its DDS participant exists (a Fast DDS shared-memory file among its
+descriptors: rcl is initialised and the node is being built — ``strapdown_node`` then loads its
+compiled loop for seconds), all before the program says it runs.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 from pathlib import Path
 
@@ -26,12 +29,21 @@ PROGRAMS = {
     "ins_record": ("ins_bringup", "ins", ["record", "-o", "{tmp}/early.mcap"]),
 }
 CASES = [("handlers", "foreground", signal.SIGTERM), ("handlers", "background", signal.SIGINT),
-         ("rclpy", "foreground", signal.SIGINT), ("rclpy", "group", signal.SIGHUP)]
+         ("rclpy", "foreground", signal.SIGINT), ("rclpy", "group", signal.SIGHUP),
+         ("dds", "foreground", signal.SIGTERM)]
 
 
 def _rclpy_loaded(pid: int) -> bool:
     try:
         return "_rclpy_pybind11" in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
+def _dds_participant(pid: int) -> bool:
+    try:
+        return any(os.readlink(f).startswith("/dev/shm/fastrtps_")
+                   for f in (str(p) for p in Path(f"/proc/{pid}/fd").iterdir()))
     except OSError:
         return False
 
@@ -51,9 +63,9 @@ def test_signal_while_starting(program: str, case: tuple[str, str, signal.Signal
                       30.0, step_s=0.002), prog.proc.output()
     if mode == "background":
         assert sigmask(prog.pid, "SigIgn") & (1 << (signal.SIGINT - 1)) == 0  # re-enabled
-    if moment == "rclpy":
-        assert wait_until(lambda: _rclpy_loaded(prog.pid), 30.0, step_s=0.002), \
-            prog.proc.output()
+    if moment in ("rclpy", "dds"):
+        found = _rclpy_loaded if moment == "rclpy" else _dds_participant
+        assert wait_until(lambda: found(prog.pid), 30.0, step_s=0.002), prog.proc.output()
     prog.signal(sig)
     rc = prog.wait(STOP_TIMEOUT_S)
     text = prog.proc.output()

@@ -159,6 +159,10 @@ def _quiet(what: str, prog: str, fn: Callable[[], object]) -> None:
         print(f"{prog}: warning: {what}: {type(exc).__name__}: {first}", file=sys.stderr)
 
 
+class _StopWhileStarting(BaseException):
+    """Raised from the stop handler into a node's construction (not an error)."""
+
+
 def run_node(
     factory: Callable[[], Node],
     prog: str,
@@ -169,17 +173,32 @@ def run_node(
     """Create the node with ``factory`` and spin it until a stop signal; returns the exit code.
 
     0 after SIGINT/SIGTERM/SIGHUP, the error's code (one line on stderr) for an
-    :class:`InsError` or bad ROS arguments.
+    :class:`InsError` or bad ROS arguments. A stop signal while ``factory`` still builds the node
+    (loading a compiled loop, a geoid grid: seconds on a loaded machine) interrupts the
+    construction (:class:`_StopWhileStarting`; the nodes' threads are daemons, the context is
+    shut down), so the process does not wait for it to finish.
     """
     stop = StopSignals(prog, force_exit_s=force_exit_s).install()
     node: Node | None = None
     executor: Executor | None = None
     code = 0
+    building = [False]
+
+    def interrupt_construction() -> None:
+        if building[0]:
+            building[0] = False
+            raise _StopWhileStarting
+
+    stop.on_stop(interrupt_construction)
     try:
         _init(list(args) if args is not None else sys.argv, None)
         if stop.requested:
             return 0
-        node = factory()
+        building[0] = True
+        try:
+            node = factory()
+        finally:
+            building[0] = False
         executor = (SingleThreadedExecutor() if threads <= 1
                     else MultiThreadedExecutor(num_threads=threads))
         executor.add_node(node)
@@ -187,7 +206,7 @@ def run_node(
     except InsError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         code = exc.exit_code
-    except KeyboardInterrupt:  # only before the handlers were installed
+    except (KeyboardInterrupt, _StopWhileStarting):
         code = 0
     finally:
         if executor is not None:
