@@ -189,5 +189,77 @@ def size_per_hour() -> Iterator[Figure]:
                  "msg/s", baseline=len(imus) * 1.0333 / write_s["none"], baseline_name="none")
 
 
+def _writer_before() -> type:
+    """``BagWriter`` as it was before the own MCAP record layer (issue 10 item 5: it drove the
+    mcap package's Writer, ``write_many`` through its name-mangled private attributes), loaded
+    from git history so that both run in the same invocation."""
+    import sys
+    import types
+
+    rev = os.environ.get("INS_BENCH_WRITER_BEFORE", "f71ac63^")
+    src = subprocess.run(["git", "-C", str(repo_root()), "show",
+                          f"{rev}:src/ins_bag/ins_bag/writer.py"],
+                         check=True, capture_output=True, text=True).stdout
+    mod = types.ModuleType("ins_bag_writer_before")
+    sys.modules[mod.__name__] = mod
+    exec(compile(src, f"writer.py@{rev}", "exec"), mod.__dict__)
+    cls: type = mod.BagWriter
+    return cls
+
+
+@case("bag.writer_before_after")
+def writer_before_after() -> Iterator[Figure]:
+    """BagWriter with the own MCAP layer vs the mcap-package writer it replaced (same run): the
+    three navigation outputs (odom, imu, attitude) of 20 000 samples, write_many in batches of
+    300 samples and write per message; zstd; best of 3 rounds, alternating."""
+    from ins_bag.writer import BagWriter
+    from ins_common.cdr import Encoder, imu_layout, odometry_layout, vector3_stamped_layout
+
+    old_cls = _writer_before()
+    rng = np.random.default_rng(4)
+    n = 20_000
+    t = T0_NS + np.arange(n, dtype=np.int64) * 3_333_333
+    odom = Encoder(odometry_layout("odom", "base_link")).encode(
+        t, {"position": rng.normal(size=(n, 3)), "pose_covariance": rng.normal(size=(n, 36))})
+    imu = Encoder(imu_layout("imu_link")).encode(t, {"angular_velocity": rng.normal(size=(n, 3))})
+    att = Encoder(vector3_stamped_layout("odom")).encode(t, {"vector": rng.normal(size=(n, 3))})
+    topics = ["/ins/odom", "/imu/data", "/ins/attitude"] * n
+    datas = [d for trio in zip(odom, imu, att, strict=True) for d in trio]
+    logs = np.repeat(t + 500_000, 3)
+    types = {"/ins/odom": "nav_msgs/msg/Odometry", "/imu/data": "sensor_msgs/msg/Imu",
+             "/ins/attitude": "geometry_msgs/msg/Vector3Stamped"}
+
+    def run(cls: type, many: bool, path: Path) -> float:
+        t0 = time.perf_counter()
+        with cls(path, "zstd", fsync=False, overwrite=True) as w:
+            for topic, typ in types.items():
+                w.add_channel(topic, typ)
+            if many:
+                step = 900
+                for i in range(0, len(datas), step):
+                    w.write_many(topics[i:i + step], datas[i:i + step], logs[i:i + step])
+            else:
+                for i, d in enumerate(datas):
+                    w.write(topics[i], d, int(logs[i]))
+        return len(datas) / (time.perf_counter() - t0)
+
+    best: dict[tuple[str, bool], float] = {}
+    sizes: dict[str, int] = {}
+    with tempfile.TemporaryDirectory() as d:
+        for _ in range(3):
+            for name, cls in (("before", old_cls), ("after", BagWriter)):
+                for many in (True, False):
+                    path = Path(d) / f"{name}_{many}.mcap"
+                    rate = run(cls, many, path)
+                    best[(name, many)] = max(best.get((name, many), 0.0), rate)
+                    sizes[name] = path.stat().st_size
+    yield Figure("write_many (batches of 900 messages)", best[("after", True)], "msg/s",
+                 baseline=best[("before", True)], baseline_name="mcap-package writer, before")
+    yield Figure("write per message", best[("after", False)], "msg/s",
+                 baseline=best[("before", False)], baseline_name="mcap-package writer, before")
+    yield Figure("file size", sizes["after"] / 1e6, "MB", baseline=sizes["before"] / 1e6,
+                 baseline_name="mcap-package writer, before")
+
+
 if __name__ == "__main__":  # pragma: no cover
     subprocess.run(["python", str(Path(__file__).parent / "run.py"), "-k", "bag.*"], check=False)
