@@ -173,7 +173,7 @@ def replay_throughput() -> list[Figure]:
             msgs = [(m.topic, m.data, m.log_time_ns) for m in r.messages()]
         with BagWriter(Path(tmp) / "w.mcap", compression="zstd", fsync=False) as bag:
             for topic, msgtype in replay.OUT_TOPICS.items():
-                bag.add_channel(topic, msgtype)
+                bag.add_channel("/" + topic, msgtype)
             t0 = time.perf_counter()
             for topic, data, lt in msgs:
                 bag.write(topic, data, lt)
@@ -184,7 +184,7 @@ def replay_throughput() -> list[Figure]:
         lts = np.array([m[2] for m in msgs], dtype=np.int64)
         with BagWriter(Path(tmp) / "wm.mcap", compression="zstd", fsync=False) as bag:
             for topic, msgtype in replay.OUT_TOPICS.items():
-                bag.add_channel(topic, msgtype)
+                bag.add_channel("/" + topic, msgtype)
             step = 3 * replay.BATCH
             t0 = time.perf_counter()
             for i in range(0, len(msgs), step):

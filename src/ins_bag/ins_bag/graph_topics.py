@@ -1,15 +1,25 @@
-"""The graph's known topics (INTERFACE.md), as ``ins record`` pre-declaration flags (pure).
+"""The graph's known topics (INTERFACE.md): ``ins record`` pre-declaration flags, and finding
+them in a bag under any namespace (pure).
 
 The bring-up starts the recorder before the nodes; pre-declaring these topics
 (``--type TOPIC=MSGTYPE``, ``--latched TOPIC``) makes the recorder subscribe at once, so nothing
 is lost while the nodes start, in particular the first seconds of ``imu/data_raw`` that the
 navigation initialises on. ``/diagnostics`` is absolute; the others are relative to the graph's
 namespace.
+
+:func:`find_topic` is how ``ins replay``, ``ins report`` and ``ins calibrate``/``allan`` choose
+their input topics: the one the user named (``--imu-topic`` …, with or without the leading
+``/``), else the graph's relative name under any namespace (``/imu/data_raw``,
+``/robot1/imu/data_raw``): one match is used, several are an error asking which; a namespace
+already chosen (the IMU's) is preferred for the others.
 """
 
 from __future__ import annotations
 
-__all__ = ["GRAPH_TOPICS", "LATCHED_TOPICS", "record_type_args"]
+from ins_bag.errors import BagError
+
+__all__ = ["GRAPH_TOPICS", "LATCHED_TOPICS", "TopicChoiceError", "find_topic", "namespace_of",
+           "record_type_args"]
 
 GRAPH_TOPICS: dict[str, str] = {
     "imu/data_raw": "sensor_msgs/msg/Imu",
@@ -42,3 +52,57 @@ def record_type_args(namespace: str = "") -> list[str]:
     for topic in LATCHED_TOPICS:
         args += ["--latched", _absolute(topic, namespace)]
     return args
+
+
+class TopicChoiceError(BagError):
+    """The bag has no topic, or several, for what a command reads (one line)."""
+
+    exit_code = 2
+
+
+def _norm(topic: str) -> str:
+    return topic if topic.startswith("/") else "/" + topic
+
+
+def namespace_of(topic: str, name: str) -> str:
+    """The namespace of ``topic`` found as the graph's relative ``name`` ("" for the root)."""
+    t, suffix = _norm(topic), "/" + name.strip("/")
+    return t[: -len(suffix)] if t.endswith(suffix) else ""
+
+
+def find_topic(types: dict[str, str], name: str, *, wanted: str | None = None,
+               option: str = "", msgtype: str | None = None, namespace: str | None = None,
+               required: bool = False, what: str = "bag") -> str | None:
+    """The bag's topic for the graph's relative topic ``name`` (see the module docstring).
+
+    ``types``: the bag's topic → message type; ``wanted``: the user's choice (it must exist,
+    and be of ``msgtype`` if given); ``namespace``: preferred (e.g. "/robot1"); ``required``:
+    raise when nothing matches instead of returning None. Raises :class:`TopicChoiceError`
+    naming ``option`` when the choice is not unique.
+    """
+    by_norm = {_norm(t): t for t in types}
+    hint = f" (choose one with {option})" if option else ""
+    if wanted:
+        t = by_norm.get(_norm(wanted))
+        if t is None:
+            raise TopicChoiceError(f"{what}: no topic {wanted!r} (topics: "
+                                   f"{', '.join(sorted(types)) or 'none'})")
+        if msgtype and types[t] != msgtype:
+            raise TopicChoiceError(f"{what}: topic {t} is {types[t] or 'of unknown type'}, "
+                                   f"not {msgtype}")
+        return t
+    suffix = "/" + name.strip("/")
+    cands = sorted(t for t in by_norm if (t == suffix or t.endswith(suffix))
+                   and (msgtype is None or types[by_norm[t]] == msgtype))
+    if namespace is not None and (namespace.rstrip("/") + suffix) in cands:
+        return by_norm[namespace.rstrip("/") + suffix]
+    if len(cands) > 1:
+        raise TopicChoiceError(f"{what}: several {name.strip('/')} topics "
+                               f"({', '.join(cands)}){hint}")
+    if not cands:
+        if required:
+            others = sorted(t for t, ty in types.items() if msgtype and ty == msgtype)
+            more = f"; {msgtype} topics: {', '.join(others)}" if others else ""
+            raise TopicChoiceError(f"{what}: no {name.strip('/')} topic{more}{hint}")
+        return None
+    return by_norm[cands[0]]

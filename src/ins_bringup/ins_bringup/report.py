@@ -5,6 +5,9 @@ Reads the navigation output (``ins/odom``, ``ins/attitude``), the board temperat
 (``sim/truth``, nav_msgs/Odometry in ``odom``) from an MCAP bag; prints the table of
 :mod:`ins_bringup.summary` and writes a PNG with attitude, velocity, position and temperature
 against truth. Without truth, the run is compared with a board at rest (the paper's static test).
+The topics are found under any namespace (``/robot1/ins/odom``; the namespace of ``ins/odom``
+preferred for the others) or named with ``--odom-topic``, ``--attitude-topic``,
+``--temperature-topic``, ``--gps-topic``, ``--truth-topic``.
 """
 
 from __future__ import annotations
@@ -27,6 +30,13 @@ __all__ = ["Recording", "add_arguments", "load_recording", "plot_recording", "ru
 
 Array = NDArray[np.float64]
 TOPICS = ("ins/odom", "ins/attitude", "imu/temperature", "gps/fix", "sim/truth")
+TOPIC_TYPES = {"ins/odom": "nav_msgs/msg/Odometry",
+               "ins/attitude": "geometry_msgs/msg/Vector3Stamped",
+               "imu/temperature": "sensor_msgs/msg/Temperature",
+               "gps/fix": "sensor_msgs/msg/NavSatFix", "sim/truth": "nav_msgs/msg/Odometry"}
+TOPIC_OPTIONS = {"ins/odom": "--odom-topic", "ins/attitude": "--attitude-topic",
+                 "imu/temperature": "--temperature-topic", "gps/fix": "--gps-topic",
+                 "sim/truth": "--truth-topic"}
 
 
 @dataclass
@@ -88,11 +98,13 @@ def _stamp(msg: Any) -> float:
 
 
 def load_recording(path: Path, initial_heading_deg: float = 90.0,
-                   truth_from: Path | None = None) -> Recording:
+                   truth_from: Path | None = None,
+                   topics: dict[str, str] | None = None) -> Recording:
     """Read the topics of :data:`TOPICS` from an MCAP bag (an unreadable bag is an error).
 
     ``truth_from``: another bag to take ``sim/truth``, ``imu/temperature`` and ``gps/fix`` from
     (e.g. the input of ``ins replay``, whose output holds only the navigation topics).
+    ``topics``: the bag's topic for some of :data:`TOPICS` (the rest are found by name).
     """
     from mcap.exceptions import McapError
     from mcap_ros2.reader import read_ros2_messages
@@ -102,8 +114,6 @@ def load_recording(path: Path, initial_heading_deg: float = 90.0,
     for p in (path, truth_from):
         if p is not None and not p.is_file():
             raise InsError(f"no such bag: {p}")
-        if p is not None:
-            BagReader(p).close()  # not an MCAP file, a cut header: the reader's one line
     series = {t: _Series() for t in TOPICS}
     quats = _Series()
     truth_quats = _Series()
@@ -112,20 +122,39 @@ def load_recording(path: Path, initial_heading_deg: float = 90.0,
     if truth_from is not None:
         sources = [(path, nav_topics),
                    (truth_from, tuple(t for t in TOPICS if t not in nav_topics))]
-    for src, topics in sources:
+    for src, names in sources:
+        with BagReader(src) as reader:  # not an MCAP file, a cut header: the reader's one line
+            chosen = _choose(reader.topic_types(), names, topics or {}, str(src))
         try:
-            _read_topics(read_ros2_messages, src, topics, series, quats, truth_quats)
+            _read_topics(read_ros2_messages, src, chosen, series, quats, truth_quats)
         except (McapError, OSError, ValueError, KeyError, struct.error, EOFError) as exc:
             raise InsError(f"cannot read {src}: {exc or type(exc).__name__} (not an MCAP bag, "
                            "or cut short: ins recover BAG -o FIXED.mcap)") from None
     return _recording(series, quats, truth_quats, initial_heading_deg)
 
 
-def _read_topics(read: Any, path: Path, topics: tuple[str, ...], series: dict[str, _Series],
+def _choose(types: dict[str, str], names: tuple[str, ...], wanted: dict[str, str],
+            what: str) -> dict[str, str]:
+    """The bag's topic → the name of :data:`TOPICS` it gives (``graph_topics.find_topic``)."""
+    from ins_bag.graph_topics import find_topic, namespace_of
+
+    res: dict[str, str] = {}
+    ns: str | None = None
+    for name in names:
+        t = find_topic(types, name, wanted=wanted.get(name), option=TOPIC_OPTIONS[name],
+                       msgtype=TOPIC_TYPES[name], namespace=ns, what=what)
+        if t is not None:
+            res[t] = name
+            ns = namespace_of(t, name) if ns is None else ns
+    return res
+
+
+def _read_topics(read: Any, path: Path, chosen: dict[str, str], series: dict[str, _Series],
                  quats: _Series, truth_quats: _Series) -> None:
-    wanted = [*topics, *("/" + t for t in topics)]
-    for m in read(str(path), topics=wanted):
-        topic = m.channel.topic.lstrip("/")
+    if not chosen:
+        return
+    for m in read(str(path), topics=list(chosen)):
+        topic = chosen[m.channel.topic]
         msg = m.ros_msg
         t = _stamp(msg)
         if topic in ("ins/odom", "sim/truth"):
@@ -298,6 +327,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="PNG to write (default: next to the bag, BAG.png)")
     p.add_argument("--initial-heading-deg", type=float, default=90.0,
                    help="the strapdown node's initial_heading_deg of the run (default 90)")
+    for name in TOPICS:
+        p.add_argument(TOPIC_OPTIONS[name], dest=_dest(name), default=None,
+                       help=f"{TOPIC_TYPES[name]} topic (default: {name} in any namespace)")
+
+
+def _dest(name: str) -> str:
+    return TOPIC_OPTIONS[name].lstrip("-").replace("-", "_")
 
 
 def _check_writable(path: Path) -> None:
@@ -314,7 +350,8 @@ def _check_writable(path: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     plot_path: Path = args.plot or args.bag.with_suffix(".png")
     _check_writable(plot_path)
-    rec = load_recording(args.bag, args.initial_heading_deg)
+    wanted = {n: getattr(args, _dest(n)) for n in TOPICS if getattr(args, _dest(n), None)}
+    rec = load_recording(args.bag, args.initial_heading_deg, topics=wanted)
     if len(rec.odom_t) == 0:
         raise InsError(f"{args.bag} has no ins/odom messages: record the strapdown node's "
                        "output, or run: ins replay BAG -o OUT.mcap")

@@ -69,6 +69,8 @@ def _common(p: argparse.ArgumentParser, bag_optional: bool = False) -> None:
     p.add_argument("--imu-topic", default=None,
                    help="IMU topic (default: the bag's imu/data_raw in any namespace; "
                         "live: imu/data_raw)")
+    p.add_argument("--temperature-topic", default=None,
+                   help="board temperature topic (default: imu/temperature beside the IMU topic)")
     p.add_argument("--json", action="store_true",
                    help="print the result as one JSON object on the last line")
 
@@ -212,7 +214,7 @@ def _run_accel(args: argparse.Namespace) -> int:
     else:
         if not args.bag:
             raise CalibError("give a BAG (or --live for a guided tumble on the live data)")
-        rec = load_recording(args.bag, args.imu_topic)
+        rec = load_recording(args.bag, args.imu_topic, args.temperature_topic)
         rests = find_rest(rec.t_s, rec.accel_b_m_s2, rec.rate_b_rad_s, _rest_opts(args))
         if not rests:
             raise CalibError(f"{args.bag}: the board never stayed still for {args.min_rest:g} s "
@@ -276,7 +278,7 @@ def _run_gyro(args: argparse.Namespace) -> int:
             raise CalibError(f"--rates {args.rates!r}: give numbers in °/s, e.g. 30,60") from None
         if not rates or any(r == 0 or not math.isfinite(r) for r in rates):
             raise CalibError("--rates: give non-zero rates in °/s, e.g. 30,60")
-    rec = load_recording(args.bag, args.imu_topic)
+    rec = load_recording(args.bag, args.imu_topic, args.temperature_topic)
     rests = find_rest(rec.t_s, rec.accel_b_m_s2, rec.rate_b_rad_s, _rest_opts(args))
     cal = fit_gyro(rec.t_s, rec.rate_b_rad_s, rests, rates)
     print(f"ins calibrate: gyro, {_header(rec)}")
@@ -334,7 +336,7 @@ def _run_temperature(args: argparse.Namespace) -> int:
     template = Path(args.template) if args.template else \
         config_path("ins_nav_core", "compensation_eth2000.yaml")
     tmpl = load_compensation(template)
-    rec = load_recording(args.bag, args.imu_topic)
+    rec = load_recording(args.bag, args.imu_topic, args.temperature_topic)
     if args.board:
         try:
             text = Path(args.board).read_text(encoding="utf-8")

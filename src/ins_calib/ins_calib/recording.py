@@ -88,7 +88,8 @@ def _decode_string(data: bytes) -> str:
     return data[8:8 + max(0, n - 1)].decode("utf-8", errors="replace")
 
 
-def load_recording(path: str | Path, imu_topic: str | None = None) -> Recording:
+def load_recording(path: str | Path, imu_topic: str | None = None,
+                   temperature_topic: str | None = None) -> Recording:
     """Read the IMU (and temperature, board calibration) of a bag; see the module docstring."""
     from ins_nav_core.cdr import decode_imu, decode_temperature
 
@@ -102,6 +103,11 @@ def load_recording(path: str | Path, imu_topic: str | None = None) -> Recording:
         topic = find_imu_topic(types, imu_topic, bag)
         ns = topic.rsplit("/", 1)[0] + "/"  # "/imu/data_raw" → "/imu/"
         temp_topic = ns + "temperature"
+        if temperature_topic:  # the user's choice, checked (exists, sensor_msgs/Temperature)
+            from ins_bag.graph_topics import find_topic
+
+            temp_topic = find_topic(types, "imu/temperature", wanted=temperature_topic,
+                                    msgtype=TEMP_TYPE, what=bag) or temp_topic
         cal_topic = ns + "board_calibration"
         want = [topic]
         if types.get(temp_topic) == TEMP_TYPE:

@@ -1,7 +1,9 @@
 """``ins replay IN.mcap -o OUT.mcap [--params FILE.yaml] [--set NAME=VALUE …]``.
 
 Runs the navigation core offline over the recorded ``imu/data_raw``, ``imu/temperature``,
-``gps/fix`` and ``gps/vel`` as fast as the machine allows and writes what the live
+``gps/fix`` and ``gps/vel`` (found under any namespace, or named with ``--imu-topic``,
+``--temperature-topic``, ``--gps-topic``, ``--gps-vel-topic``; the outputs go to the IMU's
+namespace) as fast as the machine allows and writes what the live
 ``strapdown_node`` would publish for the same input — ``ins/odom``, ``imu/data``,
 ``ins/attitude``, ``ins/fix``, ``ins/datum`` — stamped with the input stamps (log time = the
 input sample's log time). Parameters: the node's defaults (``config/strapdown_node.yaml``), then
@@ -24,6 +26,7 @@ import argparse
 import itertools
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +34,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from ins_bag.graph_topics import find_topic, namespace_of
 from ins_bag.qos import OfferedQos
 from ins_bag.reader import BagMessage, BagReader
 from ins_bag.writer import BagWriter
@@ -45,23 +49,20 @@ from ins_nav_core.mounting import Frames
 from ins_nav_core.outputs import FrameTable, OutputStage
 from ins_nav_core.params import PACKAGE, PARAMS, build_core
 
-__all__ = ["add_arguments", "load_params", "run"]
+__all__ = ["InputTopics", "add_arguments", "choose_topics", "load_params", "run"]
 
-IMU_TOPICS = ("/imu/data_raw", "imu/data_raw")
-TEMP_TOPICS = ("/imu/temperature", "imu/temperature")
-FIX_TOPICS = ("/gps/fix", "gps/fix")
-VEL_TOPICS = ("/gps/vel", "gps/vel")
+IMU_TYPE = "sensor_msgs/msg/Imu"
 OUT_TOPICS = {
-    "/ins/odom": "nav_msgs/msg/Odometry",
-    "/imu/data": "sensor_msgs/msg/Imu",
-    "/ins/attitude": "geometry_msgs/msg/Vector3Stamped",
-    "/ins/fix": "sensor_msgs/msg/NavSatFix",
-    "/ins/datum": "sensor_msgs/msg/NavSatFix",
+    "ins/odom": "nav_msgs/msg/Odometry",
+    "imu/data": "sensor_msgs/msg/Imu",
+    "ins/attitude": "geometry_msgs/msg/Vector3Stamped",
+    "ins/fix": "sensor_msgs/msg/NavSatFix",
+    "ins/datum": "sensor_msgs/msg/NavSatFix",
 }
 
 
 BATCH = 8192  # messages decoded, navigated and encoded together
-_OUT_ORDER = ["/ins/odom", "/imu/data", "/ins/attitude"]  # per sample, as the node publishes
+_OUT_ORDER = ["ins/odom", "imu/data", "ins/attitude"]  # per sample, as the node publishes
 
 
 _IMU, _TEMP, _GPS = 0, 1, 2
@@ -80,11 +81,13 @@ class _Replayer:
     their input sample. Each batch is decoded at once (:mod:`ins_nav_core.cdr`, rclpy as the
     fallback)."""
 
-    def __init__(self, core: NavCore, bag: BagWriter, imu_topic: str, params: dict[str, Any]
-                 ) -> None:
+    def __init__(self, core: NavCore, bag: BagWriter, topics: InputTopics,
+                 params: dict[str, Any]) -> None:
         self.core = core
         self.bag = bag
-        self.imu_topic = imu_topic
+        self.imu_topic = topics.imu
+        self.fix_topic, self.vel_topic = topics.fix, topics.vel
+        self.out_order = [topics.out(t) for t in _OUT_ORDER]
         self.hold = TemperatureHold(core, float(params["temperature_sync_wait_s"]))
         fr = Frames.from_params(params)
         self.out = OutputStage(fr.odom, fr.base, int(params["publish_every"]),
@@ -105,8 +108,9 @@ class _Replayer:
         """Navigate and write one batch (in log-time order); returns the solutions written."""
         if not batch:
             return self._release(_FOREVER) if final else 0
+        gps = (self.fix_topic, self.vel_topic)
         kinds = np.array([_IMU if m.topic == self.imu_topic else
-                          _GPS if m.topic in FIX_TOPICS or m.topic in VEL_TOPICS else _TEMP
+                          _GPS if m.topic in gps else _TEMP
                           for m in batch], dtype=np.int8)
         lt = np.array([m.log_time_ns for m in batch], dtype=np.int64)
         imu_pos = np.flatnonzero(kinds == _IMU)
@@ -158,13 +162,14 @@ class _Replayer:
                 lt = self.lt[rows[enc.index]]
                 datas: list[bytes] = [b""] * (3 * c)
                 datas[0::3], datas[1::3], datas[2::3] = enc.odom, enc.imu, enc.attitude
-                self.bag.write_many(_OUT_ORDER * c, datas, np.repeat(lt, 3))
+                self.bag.write_many(self.out_order * c, datas, np.repeat(lt, 3))
                 m += c
             gps = self.out.gps_messages(blk, enc.index, self.core.aiding.datum, self.gps_frame)
             if gps:
                 from rclpy.serialization import serialize_message
 
-                self.bag.write_many(["/" + topic for topic, _, _ in gps],
+                self.bag.write_many([self.out_order[0].removesuffix("ins/odom") + topic
+                                     for topic, _, _ in gps],
                                     [serialize_message(msg) for _, _, msg in gps],
                                     np.array([self.lt[rows[r]] for _, r, _ in gps],
                                              dtype=np.int64))
@@ -179,7 +184,7 @@ class _Replayer:
         from sensor_msgs.msg import NavSatFix
 
         try:
-            if m.topic in FIX_TOPICS:
+            if m.topic == self.fix_topic:
                 msg = deserialize_message(m.data, NavSatFix)
                 self.gps_frame = msg.header.frame_id or self.gps_frame
                 self.core.add_gps_fix(fix_from_msg(msg))
@@ -191,8 +196,64 @@ class _Replayer:
             self.last_gps_error = f"{m.topic}: {exc}"
 
 
+@dataclass(frozen=True)
+class InputTopics:
+    """The bag's topics the replay reads (None: not in the bag) and the output namespace."""
+
+    imu: str
+    temperature: str | None
+    fix: str | None
+    vel: str | None
+    namespace: str  # "" or "/robot1"
+
+    def out(self, name: str) -> str:
+        return f"{self.namespace}/{name}"
+
+    def read(self) -> list[str]:
+        return [t for t in (self.imu, self.temperature, self.fix, self.vel) if t]
+
+
+def choose_topics(types: dict[str, str], args: argparse.Namespace, what: str) -> InputTopics:
+    """The input topics: named by the options, else the graph's under any namespace (one
+    match; the IMU's namespace preferred), else the bag's only sensor_msgs/Imu for the IMU."""
+    imu = find_topic(types, "imu/data_raw", wanted=getattr(args, "imu_topic", None),
+                     option="--imu-topic", msgtype=IMU_TYPE, what=what)
+    if imu is None:
+        imus = sorted(t for t, ty in types.items() if ty == IMU_TYPE)
+        if len(imus) != 1:
+            listed = f" (IMU topics: {', '.join(imus)})" if imus else (
+                f" (topics: {', '.join(sorted(types)) or 'none'})")
+            raise InsError(f"{what} has no imu/data_raw topic{listed}: name one with "
+                           "--imu-topic")
+        imu = imus[0]
+        print(f"ins replay: no imu/data_raw; reading {imu}, the bag's only {IMU_TYPE}",
+              file=sys.stderr)
+    ns = namespace_of(imu, "imu/data_raw") if imu.endswith("imu/data_raw") else \
+        namespace_of(imu, "imu/" + imu.rsplit("/", 1)[-1])
+    temp = find_topic(types, "imu/temperature", wanted=getattr(args, "temperature_topic", None),
+                      option="--temperature-topic", msgtype="sensor_msgs/msg/Temperature",
+                      namespace=ns, what=what)
+    fix = find_topic(types, "gps/fix", wanted=getattr(args, "gps_topic", None),
+                     option="--gps-topic", msgtype="sensor_msgs/msg/NavSatFix", namespace=ns,
+                     what=what)
+    vel = find_topic(types, "gps/vel", wanted=getattr(args, "gps_vel_topic", None),
+                     option="--gps-vel-topic",
+                     msgtype="geometry_msgs/msg/TwistWithCovarianceStamped", namespace=ns,
+                     what=what)
+    return InputTopics(imu, temp, fix, vel, ns)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", help="input MCAP bag with imu/data_raw (and imu/temperature)")
+    parser.add_argument("--imu-topic", help="IMU input, sensor_msgs/Imu (default: imu/data_raw "
+                        "in any namespace, else the bag's only Imu topic)")
+    parser.add_argument("--temperature-topic",
+                        help="board temperature, sensor_msgs/Temperature (default: "
+                             "imu/temperature in the IMU's namespace or any)")
+    parser.add_argument("--gps-topic", help="GPS fixes, sensor_msgs/NavSatFix (default: gps/fix "
+                        "in the IMU's namespace or any)")
+    parser.add_argument("--gps-vel-topic", help="GPS velocity, TwistWithCovarianceStamped "
+                        "(default: gps/vel in the IMU's namespace or any)")
     parser.add_argument("-o", "--output", required=True, help="output MCAP bag")
     parser.add_argument("--params", help="ROS parameter file (/**: ros__parameters: ...)")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -241,13 +302,8 @@ def run(args: argparse.Namespace) -> int:
     reader = BagReader(src)
     try:
         types = reader.topic_types()
-        imu_topic = next((t for t in IMU_TOPICS if t in types), None)
-        if imu_topic is None:
-            raise InsError(f"{src} has no imu/data_raw topic (topics: "
-                           f"{', '.join(sorted(types)) or 'none'})")
-        temp_topic = next((t for t in TEMP_TOPICS if t in types), None)
-        topics = [imu_topic] + ([temp_topic] if temp_topic else [])
-        topics += [t for t in (*FIX_TOPICS, *VEL_TOPICS) if t in types]
+        chosen = choose_topics(types, args, str(src))
+        topics = chosen.read()
         total = sum(reader.message_counts().get(t, 0) for t in topics)
         show = args.progress == "always" or (
             args.progress == "auto" and total > 200_000 and sys.stderr.isatty())
@@ -257,14 +313,15 @@ def run(args: argparse.Namespace) -> int:
         with BagWriter(out_path, compression=args.compression, overwrite=args.overwrite,
                        fsync=False) as bag:
             for topic, msgtype in OUT_TOPICS.items():
-                bag.add_channel(topic, msgtype, [OfferedQos(depth=1, durability="transient_local")]
-                                if topic == "/ins/datum" else qos)
+                bag.add_channel(chosen.out(topic), msgtype,
+                                [OfferedQos(depth=1, durability="transient_local")]
+                                if topic == "ins/datum" else qos)
             bar: Any = None
             if show:
                 from tqdm import tqdm
 
                 bar = tqdm(total=total, unit="msg", file=sys.stderr, mininterval=0.5)
-            rp = _Replayer(core, bag, imu_topic, params)
+            rp = _Replayer(core, bag, chosen, params)
             stream = reader.messages(topics)
             batch: list[BagMessage] = list(itertools.islice(stream, BATCH))
             while len(batch) >= BATCH:
