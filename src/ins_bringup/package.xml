@@ -14,6 +14,7 @@
   <exec_depend>ins_gps_bridge</exec_depend>
   <exec_depend>ins_nav_core</exec_depend>
   <exec_depend>ins_bag</exec_depend>
+  <exec_depend>ins_cockpit</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 

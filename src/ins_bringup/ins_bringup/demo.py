@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ins_bringup import bringup, report
-from ins_bringup.graph import executable_path, stop_process_group
+from ins_bringup.graph import Graph, NodeSpec, executable_path, stop_process_group
 from ins_bringup.summary import drift_rows, format_comparison, format_table
 from ins_common.config import config_path, load_node_params
 from ins_common.errors import InsError
@@ -43,6 +43,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation")
     p.add_argument("--no-replay", action="store_true",
                    help="skip the offline comparison of other configurations")
+    p.add_argument("--no-cockpit", action="store_true",
+                   help="do not start the live cockpit page (ins cockpit)")
+    p.add_argument("--cockpit-port", type=int, default=8080,
+                   help="port of the cockpit page on 127.0.0.1 (default 8080)")
     bringup.add_arguments(p, demo=True)
 
 
@@ -126,6 +130,8 @@ def _run(args: argparse.Namespace, opts: bringup.BringupOptions, bag: Path, init
     try:
         with bringup.running_graph(opts, out) as graph:
             print("  started: " + ", ".join(p.name for p in graph.procs), flush=True)
+            if not args.no_cockpit:
+                _start_cockpit(graph, args.cockpit_port, opts.namespace)
             t0 = time.monotonic()
             last_print = -10.0
             while (elapsed := time.monotonic() - t0) < total + 1.0 and not stop.requested:
@@ -211,6 +217,24 @@ def _replay(bag: Path, out_bag: Path, sets: list[str], stop: StopSignals) -> boo
         lines = err.strip().splitlines()
         raise InsError(f"ins replay failed: {lines[-1] if lines else child.returncode}")
     return True
+
+
+def _start_cockpit(graph: Graph, port: int, namespace: str) -> None:
+    """``ins cockpit`` beside the graph (stopped with it); skipped when the port is taken."""
+    import socket
+
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError as exc:
+            print(f"  cockpit: not started: port {port}: {exc.strerror} (--cockpit-port)",
+                  flush=True)
+            return
+    args = ("cockpit", "--port", str(port)) + (("--namespace", namespace) if namespace else ())
+    graph.start(NodeSpec("ins_bringup", "ins", "cockpit", args=args, is_node=False))
+    print(f"  cockpit: http://127.0.0.1:{port}/  (the live page; --no-cockpit to skip)",
+          flush=True)
 
 
 def _signal_group(pid: int) -> None:

@@ -91,6 +91,16 @@ def run(args: argparse.Namespace) -> int:
 
 def main() -> None:
     """``ros2 run ins_cockpit cockpit`` (same options as ``ins cockpit``)."""
-    from ins_bringup.cli import main as ins_main
+    import os
 
-    sys.exit(ins_main(["cockpit", *sys.argv[1:]]))
+    from ins_common.errors import InsError
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    parser = argparse.ArgumentParser(prog="cockpit", description="the live cockpit page")
+    add_arguments(parser)
+    args = parser.parse_args()
+    try:
+        sys.exit(run(args))
+    except InsError as exc:
+        print(f"cockpit: error: {exc}", file=sys.stderr)
+        sys.exit(exc.exit_code)

@@ -179,7 +179,7 @@ class CockpitState:
         if t_s < tr.last_t_s:  # time went back (a looped bag, a reset): start over
             tr.points.clear()
             self._track_epoch += 1
-        elif t_s - tr.last_t_s < self.track_period_s:
+        elif t_s - tr.last_t_s < self.track_period_s - 1e-6:
             return
         tr.last_t_s = t_s
         self._seq += 1
