@@ -23,8 +23,9 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
-from ins_bringup.graph import Graph, NodeSpec
+from ins_bringup.graph import Graph, NodeProcess, NodeSpec
 from ins_common.config import config_path
 from ins_common.errors import ConfigError, InsError
 from ins_sim.trajectory import SCENARIOS, make_trajectory
@@ -39,8 +40,10 @@ __all__ = [
     "sim_receiver",
 ]
 
-#: Delay from starting the simulated graph to simulated t = 0 (nodes start and discover), s.
+#: Least delay from starting the sources (once the subscribers are up) to simulated t = 0, s;
+#: on a loaded machine 1.5 times what the subscribers took to start, at most MAX_START_DELAY_S.
 SIM_START_DELAY_S = 3.0
+MAX_START_DELAY_S = 15.0
 
 NODES = {
     "daq_node": ("ins_daq_driver", "daq_node", "daq_node.yaml"),
@@ -130,28 +133,76 @@ def sim_receiver(opts: BringupOptions, link: Path, start_time_s: float) -> Itera
         rx.close()
 
 
+#: Lines the subscribers print once they are subscribed; the sample clock starts after both.
+READY_LINES = {"ins": "ins record: recording to", "strapdown_node": "strapdown_node: mechanisation"}
+#: How long the bring-up waits for them before it starts the sources anyway (with a warning), s.
+READY_TIMEOUT_S = 60.0
+#: The executables that produce the data (started once the subscribers are ready).
+SOURCES = ("daq_node", "gps_node")
+
+
+def _wait_ready(graph: Graph, procs: Sequence[NodeProcess], stop: Any,
+                timeout_s: float = READY_TIMEOUT_S) -> None:
+    """Wait until every process of ``procs`` has printed its ready line (``READY_LINES``).
+
+    A process that exits is an error (one line with its last output); one that is not ready
+    within ``timeout_s`` gets a warning and the bring-up goes on."""
+    waiting = [p for p in procs if p.spec.executable in READY_LINES]
+    deadline = time.monotonic() + timeout_s
+    while waiting and time.monotonic() < deadline and not (stop is not None and stop.requested):
+        for p in list(waiting):
+            if not p.alive():
+                raise InsError(f"{p.name} exited with code {p.popen.returncode}: "
+                               f"{graph.tail(p, 3)}")
+            if READY_LINES[p.spec.executable] in graph.tail(p, 50):
+                waiting.remove(p)
+        if waiting:
+            time.sleep(0.05)
+    if waiting and not (stop is not None and stop.requested):
+        print(f"ins: warning: {', '.join(p.name for p in waiting)} not ready after "
+              f"{timeout_s:g} s; starting the sources anyway (their first data may be missing)",
+              file=sys.stderr, flush=True)
+
+
 @contextlib.contextmanager
-def running_graph(opts: BringupOptions, work_dir: Path) -> Iterator[Graph]:
-    """Start everything; on exit stop the nodes in reverse order and the simulated receiver."""
+def running_graph(opts: BringupOptions, work_dir: Path, stop: Any = None) -> Iterator[Graph]:
+    """Start everything; on exit stop the nodes in reverse order and the simulated receiver.
+
+    Order: first the subscribers — the recorder and ``strapdown_node`` — and only once both
+    say they are subscribed (``READY_LINES``) the sources: the simulated receiver and
+    ``gps_node``, and ``daq_node``, whose simulated t = 0 is ``SIM_START_DELAY_S`` after that
+    moment. So the bag and the navigation both start at the first sample (a recorder that
+    came up late on a loaded machine lost the first second of the drive demo's IMU data).
+    ``stop`` (with ``.requested``, e.g. :class:`StopSignals`) cuts the wait short.
+    """
     work_dir.mkdir(parents=True, exist_ok=True)
-    # Simulated t = 0 a moment from now, when every node is up (ROS time is wall time here).
-    start_time_s = 0.0 if opts.hardware else time.time() + SIM_START_DELAY_S
-    with sim_receiver(opts, work_dir / "gps_pty", start_time_s) as port:
-        graph = Graph(log_dir=opts.log_dir or work_dir / "logs")
-        try:
+    graph = Graph(log_dir=opts.log_dir or work_dir / "logs")
+    try:
+        t_launch = time.monotonic()
+        first = [graph.start(spec) for spec in graph_specs(opts, None)
+                 if spec.executable not in SOURCES]
+        _wait_ready(graph, first, stop)
+        if stop is not None and stop.requested:
+            yield graph  # stopped while starting: no sources
+            return
+        # Simulated t = 0 a moment from now, once daq_node is up (ROS time is wall time here):
+        # daq_node loads about what the subscribers loaded, so the time they took says how
+        # loaded the machine is; a daq_node later than t = 0 publishes its backlog at once,
+        # possibly before the subscribers have matched it.
+        startup_s = time.monotonic() - t_launch
+        graph.start_delay_s = min(MAX_START_DELAY_S, max(SIM_START_DELAY_S, 1.5 * startup_s))
+        start_time_s = 0.0 if opts.hardware else time.time() + graph.start_delay_s
+        with sim_receiver(opts, work_dir / "gps_pty", start_time_s) as port:
             for spec in graph_specs(opts, port, start_time_s):
-                graph.start(spec)
-                if spec.name == "recorder" and opts.hardware:
-                    # Data flows as soon as the card starts: let the recorder subscribe first.
-                    # (The simulated board starts at start_time_s, well after that.)
-                    time.sleep(1.0)
+                if spec.executable in SOURCES:
+                    graph.start(spec)
             yield graph
-        finally:
-            codes = graph.stop_all()
-            bad = unclean_exits(codes)
-            if bad:
-                print(f"ins: processes that did not stop cleanly (exit codes): {bad}",
-                      file=sys.stderr)
+    finally:
+        codes = graph.stop_all()
+        bad = unclean_exits(codes)
+        if bad:
+            print(f"ins: processes that did not stop cleanly (exit codes): {bad}",
+                  file=sys.stderr)
 
 
 def unclean_exits(codes: dict[str, int]) -> dict[str, int]:
@@ -251,7 +302,7 @@ def run(args: argparse.Namespace) -> int:
     mode = "hardware" if opts.hardware else f"simulation ({opts.scenario})"
     t0 = time.monotonic()
     # SIGINT (even when it arrived ignored), SIGTERM and SIGHUP stop the graph in order.
-    with StopSignals("ins bringup") as stop, running_graph(opts, args.work_dir) as graph:
+    with StopSignals("ins bringup") as stop, running_graph(opts, args.work_dir, stop) as graph:
         print(f"ins bringup: {mode}; " + ", ".join(p.name for p in graph.procs)
               + f"; logs in {graph.log_dir}; Ctrl-C stops", flush=True)
         while not stop.requested:

@@ -128,11 +128,12 @@ def _run(args: argparse.Namespace, opts: bringup.BringupOptions, bag: Path, init
     progress = _Progress(bringup.SIM_START_DELAY_S + init_s)
     tty = sys.stdout.isatty()
     try:
-        with bringup.running_graph(opts, out) as graph:
+        with bringup.running_graph(opts, out, stop) as graph:
             print("  started: " + ", ".join(p.name for p in graph.procs), flush=True)
             if not args.no_cockpit:
                 _start_cockpit(graph, args.cockpit_port, opts.namespace)
             t0 = time.monotonic()
+            total += graph.start_delay_s - bringup.SIM_START_DELAY_S  # longer on a loaded machine
             last_print = -10.0
             while (elapsed := time.monotonic() - t0) < total + 1.0 and not stop.requested:
                 dead = graph.wait_any_exit(0.5)

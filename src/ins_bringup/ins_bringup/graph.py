@@ -133,6 +133,8 @@ class Graph:
         self.env = base
         self.procs: list[NodeProcess] = []
         self.exit_codes: dict[str, int] = {}
+        #: From starting the sources to simulated t = 0 (set by the bring-up), s.
+        self.start_delay_s = 0.0
 
     def __enter__(self) -> Graph:
         return self

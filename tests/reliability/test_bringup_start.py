@@ -1,0 +1,50 @@
+"""``ins bringup --record`` starts the sample clock only once the recorder and strapdown_node are
+subscribed (issue 12): the bag begins with the simulated board's first sample, and the
+navigation initialised on the same first sample (its first output comes exactly one
+initialisation window after it), so ``ins replay`` of the bag sees what the live node saw.
+"""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+import pytest
+from proctools import launch, wait_until
+
+from harness import ProcessManager, repo_root
+from ins_bag.reader import BagReader
+from ins_bag.writer import header_stamp_ns
+
+
+@pytest.mark.integration
+@pytest.mark.timeout(120)
+def test_bag_and_navigation_start_at_the_first_sample(procs: ProcessManager,
+                                                      tmp_path: Path) -> None:
+    bag = tmp_path / "run.mcap"
+    work = tmp_path / "work"
+    ins = str(repo_root() / "ros2_ws" / "install" / "ins_bringup" / "lib" / "ins_bringup" / "ins")
+    prog = launch(procs, [ins, "bringup", "--record", str(bag), "--no-gps", "--work-dir",
+                          str(work)], "foreground", tmp_path, "bringup")
+    nav_log = work / "logs" / "strapdown_node.log"
+
+    def initialised() -> bool:
+        return nav_log.is_file() and "initialised" in nav_log.read_text(errors="replace")
+
+    assert wait_until(initialised, 90.0), prog.proc.output()
+    prog.signal(signal.SIGINT)
+    assert prog.wait(30.0) == 0, prog.proc.output()
+    with BagReader(bag) as r:
+        daq = r.metadata["node_parameters:/daq_node"][0]
+        nav = r.metadata["node_parameters:/strapdown_node"][0]
+        imu = [header_stamp_ns(m.data) for m in r.messages(["/imu/data_raw"])]
+        odom = [header_stamp_ns(m.data) for m in r.messages(["/ins/odom"])]
+    rate = float(daq["rate_hz"])
+    period_ns = 1e9 / rate
+    sample0_ns = float(daq["sim_start_time_s"]) * 1e9  # daq_node stamps sample n at t0 + n/rate
+    assert imu and odom
+    assert abs(imu[0] - sample0_ns) < period_ns, (imu[0] - sample0_ns) / period_ns
+    window_ns = float(nav["init_duration_s"]) * 1e9
+    # the first output follows the initialisation window that began at the node's first sample
+    lead = odom[0] - imu[0] - window_ns
+    assert -0.5 * period_ns <= lead <= 1.5 * period_ns, lead / period_ns
