@@ -7,7 +7,7 @@ import argparse
 import pytest
 
 from ins_bag.graph_topics import GRAPH_TOPICS, record_type_args
-from ins_bag.recorder import _options, add_arguments, metadata_from_yaml_text
+from ins_bag.recorder import add_arguments, metadata_from_yaml_text, record_options
 from ins_bag.rosmsg import message_class
 from ins_common.errors import ConfigError
 
@@ -19,7 +19,7 @@ def _parse(*argv: str) -> argparse.Namespace:
 
 
 def test_type_and_latched_flags() -> None:
-    o = _options(_parse("--type", "imu/data_raw=sensor_msgs/Imu",
+    o = record_options(_parse("--type", "imu/data_raw=sensor_msgs/Imu",
                         "--type", "/imu/board_calibration=std_msgs/msg/String",
                         "--latched", "imu/board_calibration"))
     assert o.types == {"/imu/data_raw": "sensor_msgs/msg/Imu",
@@ -27,7 +27,7 @@ def test_type_and_latched_flags() -> None:
     assert o.latched == ["/imu/board_calibration"]
     assert o.all_topics  # pre-declaring is not a selection: still --all by default
     # a pre-declared topic is recorded whatever the selection says
-    o2 = _options(_parse("/gps/fix", "--exclude", "imu", "--type",
+    o2 = record_options(_parse("/gps/fix", "--exclude", "imu", "--type",
                          "/imu/data_raw=sensor_msgs/msg/Imu"))
     assert o2.selects("/imu/data_raw") and not o2.selects("/imu/temperature")
 
@@ -40,7 +40,7 @@ def test_type_and_latched_flags() -> None:
 ])
 def test_bad_flags_are_one_line_errors(argv: tuple[str, ...], match: str) -> None:
     with pytest.raises(ConfigError, match=match) as e:
-        _options(_parse(*argv))
+        record_options(_parse(*argv))
     assert "\n" not in str(e.value)
 
 
@@ -54,7 +54,7 @@ def test_bringup_flags_cover_the_contract_topics_with_installed_types() -> None:
     ns = record_type_args("/robot1/")
     assert "/robot1/imu/data_raw=sensor_msgs/msg/Imu" in ns
     assert "/diagnostics=diagnostic_msgs/msg/DiagnosticArray" in ns  # absolute stays absolute
-    o = _options(_parse(*args))
+    o = record_options(_parse(*args))
     assert o.latched == ["/imu/board_calibration"] and len(o.types) == len(GRAPH_TOPICS)
 
 

@@ -195,7 +195,10 @@ def test_a_far_off_overconfident_velocity_is_reset_by_consistent_gps_velocities(
     to the GPS (position fixes passing meanwhile do not hold that off)."""
     core, d = _navigating_core()
     core.aiding.config = replace(core.aiding.config, zupt=False)  # nothing else corrects it
-    core._st[0]["vel_enu_m_s"] = (2.0, 0.0, 0.0)  # a velocity error the covariance denies
+    v0 = core.vel_enu_m_s
+    # a velocity error the covariance denies: +2 m/s east, through the public feedback
+    core.apply_correction([0.0, 0.0, 0.0, 2.0 - v0[0], -v0[1], -v0[2]] + [0.0] * 9)
+    assert core.vel_enu_m_s == pytest.approx([2.0, 0.0, 0.0], abs=1e-12)
     imu = np.hstack([d.accel, d.rate])
     dt = 1_000_000_000 // RATE
     t = int(d.t_ns[-1])

@@ -74,7 +74,7 @@ from ins_common.errors import ConfigError, InsError
 from ins_common.ros.take import take_waiting_with_info
 
 __all__ = ["RecordOptions", "RecorderNode", "add_arguments", "load_metadata_file",
-           "metadata_from_yaml_text", "run"]
+           "metadata_from_yaml_text", "record_options", "run"]
 
 _DEFAULT_EXCLUDED = ("/rosout", "/parameter_events")
 BOARD_CALIBRATION_TOPIC = "/imu/board_calibration"
@@ -635,7 +635,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overwrite", action="store_true", help="replace BAG.mcap if it exists")
 
 
-def _options(args: argparse.Namespace) -> RecordOptions:
+def record_options(args: argparse.Namespace) -> RecordOptions:
+    """The checked options of ``ins record`` from its parsed arguments (ConfigError if bad)."""
+
     def absolute(t: str) -> str:
         return t if t.startswith("/") else "/" + t
 
@@ -698,7 +700,7 @@ def run(args: argparse.Namespace) -> int:
         spin_until_stopped,
     )
 
-    opts = _options(args)
+    opts = record_options(args)
     metadata = [load_metadata_file(s) for s in args.metadata]  # fail before creating the file
     # SIGINT (even when it arrived ignored), SIGTERM and SIGHUP stop the recording and close the
     # file; the handlers are in place before the file exists.
