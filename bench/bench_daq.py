@@ -8,6 +8,7 @@ The node runs with its config/ defaults otherwise, so it also publishes ``sim/tr
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
 from collections.abc import Iterable
@@ -94,6 +95,143 @@ def _run_node(procs: ProcessManager, ros: RosHarness, rate: float, seconds: floa
         "jitter_max_ms": float(latency_ms.max()),
         "cpu_pct": 100.0 * (c1 - c0) / (w1 - w0),
     }
+
+
+_RUNS = itertools.count()
+
+
+def _cpu_s(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as fh:
+        fields = fh.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _latency_run(procs: ProcessManager, ros: RosHarness, rate: float, daq_params: list[str],
+                 seconds: float, nav_params: list[str] | None = None) -> dict[str, float]:
+    """daq_node (and with ``nav_params`` strapdown_node) for ``seconds``: stamp -> receipt of
+    imu/data_raw (or ins/odom) in ms, absolute (stamps are the ROS = system clock), and the
+    CPU of each process in % of one core."""
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Imu
+
+    from ins_common.cdr import header_stamp_ns
+    from ins_common.ros.qos import reliable
+
+    topic, cls = ("ins/odom", Odometry) if nav_params is not None else ("imu/data_raw", Imu)
+    lat: list[int] = []
+
+    def on_msg(data: bytes) -> None:  # raw: the receiver's own cost kept small
+        lat.append(time.time_ns() - (header_stamp_ns(data) or 0))
+
+    node = ros.node(f"bench_latency_{next(_RUNS)}")
+    sub = node.create_subscription(cls, topic, on_msg, reliable(int(rate * 2)), raw=True)
+    args = ["--ros-args", "-p", f"rate_hz:={rate}", "-p", "sim_scenario:=gyrating"]
+    for p in daq_params:
+        args += ["-p", p]
+    daq = procs.start("ins_daq_driver", "daq_node", args)
+    nav = None
+    if nav_params is not None:
+        nargs = ["--ros-args"]
+        for p in nav_params:
+            nargs += ["-p", p]
+        nav = procs.start("ins_nav_core", "strapdown_node", nargs)
+    try:
+        if not ros.spin_until(lambda: len(lat) > rate, 60.0):
+            raise RuntimeError(f"no {topic}: " + daq.output()[-300:]
+                               + ("" if nav is None else nav.output()[-300:]))
+        ros.spin_for(2.0)
+        n0, w0 = len(lat), time.monotonic()
+        c0 = {"daq": _cpu_s(daq.pid)} | ({} if nav is None else {"nav": _cpu_s(nav.pid)})
+        ros.spin_for(seconds)
+        n1, w1 = len(lat), time.monotonic()
+        c1 = {"daq": _cpu_s(daq.pid)} | ({} if nav is None else {"nav": _cpu_s(nav.pid)})
+    finally:
+        for p in (nav, daq):
+            if p is not None:
+                procs.stop(p)
+        node.destroy_subscription(sub)
+    ms = np.array(lat[n0:n1], dtype=np.float64) / 1e6
+    out = {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
+           "rate": (n1 - n0) / (w1 - w0)}
+    for k in c0:
+        out[f"cpu_{k}"] = 100.0 * (c1[k] - c0[k]) / (w1 - w0)
+    return out
+
+
+#: the former fixed 20 ms batches with a temperature per sample (the baseline of each run)
+BEFORE = ["latency_budget_s:=0.02"]
+
+
+def _before(rate: float) -> list[str]:
+    return [*BEFORE, f"temperature_rate_hz:={rate}"]
+
+
+@case("daq_latency_budget")
+def latency_budget() -> Iterable[Figure]:
+    """daq_node (sim, gyrating) at 300 Hz and 2 kHz, 15 s each: stamp -> receipt of
+    imu/data_raw (another process) and CPU, with the defaults (latency_budget_s 2 ms,
+    imu/temperature 5 Hz) against the former 20 ms batches with a temperature per sample."""
+    procs = ProcessManager(repo_root() / "ros2_ws" / "install", repo_root() / "bench" / "results")
+    ros = RosHarness()
+    res: dict[tuple[float, str], dict[str, float]] = {}
+    try:
+        for rate in (300.0, 2000.0):
+            res[(rate, "before")] = _latency_run(procs, ros, rate, _before(rate), 15.0)
+            res[(rate, "after")] = _latency_run(procs, ros, rate, [], 15.0)
+    finally:
+        procs.stop_all()
+        ros.close()
+    for rate in (300.0, 2000.0):
+        a, b = res[(rate, "after")], res[(rate, "before")]
+        tag = f"{rate:g} Hz"
+        base = "20 ms batches, temperature per sample"
+        yield Figure(f"{tag}: stamp -> imu/data_raw receipt p50", a["p50"], "ms",
+                     baseline=b["p50"], baseline_name=base, goal="< 2" if rate < 1000 else "")
+        yield Figure(f"{tag}: stamp -> imu/data_raw receipt p99", a["p99"], "ms",
+                     baseline=b["p99"], baseline_name=base)
+        yield Figure(f"{tag}: daq_node CPU", a["cpu_daq"], "% of one core",
+                     baseline=b["cpu_daq"], baseline_name=base)
+        yield Figure(f"{tag}: imu/data_raw rate", a["rate"], "Hz", baseline=b["rate"],
+                     baseline_name=base)
+
+
+@case("daq_to_odom_latency")
+def to_odom_latency() -> Iterable[Figure]:
+    """daq_node -> strapdown_node (defaults) at 300 Hz and 2 kHz, 12 s each: stamp -> ins/odom
+    receipt. Baseline: the former 20 ms batches with a temperature per sample. Also the defaults
+    with strapdown_node's temperature hold off (temperature_sync_wait_s 0): what the hold costs
+    when imu/temperature comes at 5 Hz."""
+    procs = ProcessManager(repo_root() / "ros2_ws" / "install", repo_root() / "bench" / "results")
+    ros = RosHarness()
+    res: dict[tuple[float, str], dict[str, float]] = {}
+    try:
+        for rate in (300.0, 2000.0):
+            res[(rate, "before")] = _latency_run(procs, ros, rate, _before(rate), 12.0, [])
+            res[(rate, "after")] = _latency_run(procs, ros, rate, [], 12.0, [])
+            res[(rate, "nohold")] = _latency_run(procs, ros, rate, [], 12.0,
+                                                 ["temperature_sync_wait_s:=0.0"])
+            res[(rate, "fulltemp")] = _latency_run(procs, ros, rate,
+                                                   [f"temperature_rate_hz:={rate}"], 12.0, [])
+    finally:
+        procs.stop_all()
+        ros.close()
+    base = "20 ms batches, temperature per sample"
+    for rate in (300.0, 2000.0):
+        tag = f"{rate:g} Hz"
+        b = res[(rate, "before")]
+        for key, what in (("after", "defaults (2 ms budget, temperature 5 Hz)"),
+                          ("fulltemp", "2 ms budget, temperature per sample"),
+                          ("nohold", "defaults, strapdown temperature hold off")):
+            a = res[(rate, key)]
+            yield Figure(f"{tag} {what}: stamp -> ins/odom p50", a["p50"], "ms",
+                         baseline=b["p50"], baseline_name=base,
+                         goal="< 2" if rate < 1000 else "")
+            yield Figure(f"{tag} {what}: stamp -> ins/odom p99", a["p99"], "ms",
+                         baseline=b["p99"], baseline_name=base,
+                         goal="< 5" if rate < 1000 else "< 10")
+            yield Figure(f"{tag} {what}: CPU daq_node + strapdown_node",
+                         a["cpu_daq"] + a["cpu_nav"], "% of one core",
+                         baseline=b["cpu_daq"] + b["cpu_nav"], baseline_name=base)
 
 
 @case("daq_node_2khz_60s")

@@ -116,6 +116,35 @@ def test_full_rate_temperature_and_fixed_batches(ros: RosHarness) -> None:
     assert kv["batch_samples"] == "6" and float(kv["publish_period_ms"]) == pytest.approx(20.0)
 
 
+def test_a_source_failure_in_the_publisher_thread_stops_the_node(
+        ros: RosHarness, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A read error in the publisher thread reaches the executor (and so run_node's one-line
+    exit) as the same SourceUnavailableError."""
+    from ins_daq_driver import daq_node
+
+    orig = daq_node.make_source
+    reads = [0]
+
+    def failing(values: dict[str, Any], board: Any) -> Any:
+        src = orig(values, board)
+        real = src.read
+
+        def read() -> Any:
+            reads[0] += 1
+            if reads[0] > 20:
+                raise SourceUnavailableError("the card went away")
+            return real()
+
+        src.read = read  # type: ignore[method-assign]
+        return src
+
+    monkeypatch.setattr(daq_node, "make_source", failing)
+    node = ros.add(_node(ros, rate_hz=300.0))
+    with pytest.raises(SourceUnavailableError, match="went away"):
+        ros.spin_until(lambda: False, 10.0)
+    assert not node._pacer.is_alive()
+
+
 def _ns(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
 

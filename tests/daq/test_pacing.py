@@ -1,5 +1,5 @@
-"""daq_node's publish pacing (ins_daq_driver.pacing): batch sizes from the latency budget, tick
-instants on the sample clock, and the phase error that triggers a re-alignment."""
+"""daq_node's publish pacing (ins_daq_driver.pacing): batch sizes from the latency budget and
+tick instants on the sample clock."""
 
 from __future__ import annotations
 
@@ -27,10 +27,9 @@ def test_ticks_follow_the_last_sample_of_each_batch() -> None:
     assert p.first_tick_ns(0, mono0) == mono0 + 1_500_000 + 200_000
     t = p.first_tick_ns(mono0 + 5_000_000, mono0)  # 5 ms in: the tick at 5.7 ms
     assert t == mono0 + 5_700_000
-    assert p.phase_error_ns(t, mono0) == pytest.approx(0.0, abs=1.0)
-    assert p.phase_error_ns(t + 300_000, mono0) == pytest.approx(300_000, abs=1.0)
-    assert p.phase_error_ns(t - 300_000, mono0) == pytest.approx(-300_000, abs=1.0)
-    assert p.phase_error_ns(t + 2_000_000 * 1000, mono0) == pytest.approx(0.0, abs=1.0)
+    assert p.first_tick_ns(t + 1, mono0) == t + 2_000_000  # the next one, 2 ms on
+    # after 10 000 ticks still on the sample clock (no slip of a rounded period)
+    assert p.first_tick_ns(t + 20_000_000_000 - 1, mono0) == t + 20_000_000_000
     assert p.period_ns == 2_000_000
 
 

@@ -10,9 +10,11 @@ With ``backend: sim`` it also publishes ``sim/truth`` (nav_msgs/Odometry, ``odom
 ``base_link``, reliable) at ``sim_truth_rate_hz``: the truth the board was simulated from, at
 IMU sample instants and with those samples' stamps (see ``sim_truth``).
 
-Samples go out within ``latency_budget_s`` of their stamps: a timer on the steady clock ticks
-in phase with the sample clock, every ``k`` samples, the largest batch the budget allows
-(:mod:`ins_daq_driver.pacing`: 300 Hz and 2 ms, a tick per sample; 2 kHz, 4 samples); each tick
+Samples go out within ``latency_budget_s`` of their stamps: a publisher thread ticks on the
+sample clock, every ``k`` samples, the largest batch the budget allows
+(:mod:`ins_daq_driver.pacing`: 300 Hz and 2 ms, a tick per sample; 2 kHz, 4 samples) — a thread
+rather than a timer because an rclpy executor wake-up costs more than the tick's work (see
+``_pace``); a source error in it stops the node through the executor as before. Each tick
 takes what the source has made available (more only while it catches up after a stall); stamps
 are the sample clock (``t0 + n / rate``), never the publish time. ``imu/temperature`` goes out
 at ``temperature_rate_hz``: the temperature of every m-th sample (m = rate_hz /
@@ -37,20 +39,20 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, Temperature
 from std_msgs.msg import String
 
 from ins_common.config import config_path
-from ins_common.errors import ConfigError
+from ins_common.errors import ConfigError, InsError
 from ins_common.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from ins_common.ros.params import Param, declare_parameters
 from ins_common.ros.qos import depth_for, reliable
@@ -73,9 +75,6 @@ MAX_START_LAG_S = 0.5
 MAX_CATCH_UP_FACTOR = 4.0
 #: ... and at most this much data at once (plus one source block), s.
 MAX_CATCH_UP_BURST_S = 1.0
-#: Publish ticks all later than this after their place on the sample clock (over one
-#: diagnostics period) re-align the timer, s.
-MAX_TICK_LATE_S = 0.0005
 
 PARAMS: list[Param] = [
     Param("backend", str, "data source: sim (simulated board) or nidaqmx (NI card)",
@@ -217,13 +216,13 @@ class DaqNode(Node):
         # Read again in the same tick only while the source is catching up (a full block), and
         # then no faster than MAX_CATCH_UP_FACTOR x real time (see _on_tick).
         self._catch_up = 2 * self.pacing.batch + 1
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)  # the sim source's clock
-        self._tick_timer: Any = None
-        self._align_timer: Any = None
-        self._phase_min_ns = math.inf  # earliest tick against its place, this diagnostics window
-        self._phase_max_ns = -math.inf
-        self._realigned = 0
-        self._schedule_ticks()
+        self._late_min_ns = math.inf  # ticks against their instants, this diagnostics window
+        self._late_max_ns = -math.inf
+        self._failure: InsError | None = None
+        self._failed = self.create_guard_condition(self._raise_failure)
+        self._stop = threading.Event()
+        self._pacer = threading.Thread(target=self._pace, name="daq_pacer", daemon=True)
+        self._pacer.start()
         self.get_logger().info(
             f"{v['backend']} source running at {rate:g} Hz, published in batches of "
             f"{self.pacing.batch} (board {self.board.board_id}: {self.board_path})"
@@ -261,38 +260,37 @@ class DaqNode(Node):
             return src, src.mono0_ns
         return None
 
-    def _schedule_ticks(self) -> None:
-        """The publish timer: on the sample clock (a one-shot timer starts it in phase) when the
-        source's clock is known, else free-running (the NI card: its reader thread's blocks)."""
-        if self._tick_timer is not None:
-            self.destroy_timer(self._tick_timer)
-            self._tick_timer = None
-        clock = self._sample_clock()
-        if clock is None:
-            self._tick_timer = self.create_timer(self.pacing.period_s, self._on_tick,
-                                                 clock=self._steady)
-            return
-        src, mono0 = clock
-        now = src.now_ns()
-        delay_ns = self.pacing.first_tick_ns(now, mono0) - now
-        self._align_timer = self.create_timer(max(delay_ns, 10_000) / 1e9, self._on_align,
-                                              clock=self._steady)
+    def _pace(self) -> None:
+        """The publisher thread: a tick at each instant of :mod:`ins_daq_driver.pacing` on the
+        sample clock (or every period when the source has none), until close(). A thread, not a
+        timer: an executor wake-up costs more than the tick's work (about 0.2 ms in rclpy's
+        Python executor, two wake-ups per sample at 300 Hz)."""
+        prev = 0
+        period = self.pacing.period_ns
+        try:
+            while not self._stop.is_set():
+                clock = self._sample_clock()
+                now = time.monotonic_ns() if clock is None else clock[0].now_ns()
+                if clock is not None:
+                    target = self.pacing.first_tick_ns(max(now, prev + 1), clock[1])
+                else:
+                    target = prev + period if now - prev < 2 * period else now
+                if target > now and self._stop.wait((target - now) / 1e9):
+                    return
+                prev = target
+                late = (time.monotonic_ns() if clock is None else clock[0].now_ns()) - target
+                self._late_min_ns = min(self._late_min_ns, late)
+                self._late_max_ns = max(self._late_max_ns, late)
+                self._on_tick()
+        except InsError as exc:  # to the executor: the node stops with one line
+            self._failure = exc
+            self._failed.trigger()
 
-    def _on_align(self) -> None:
-        if self._align_timer is None:
-            return
-        self.destroy_timer(self._align_timer)
-        self._align_timer = None
-        self._tick_timer = self.create_timer(self.pacing.period_s, self._on_tick,
-                                             clock=self._steady)
-        self._on_tick()
+    def _raise_failure(self) -> None:
+        if self._failure is not None:
+            raise self._failure
 
     def _on_tick(self) -> None:
-        clock = self._sample_clock()
-        if clock is not None:
-            err = self.pacing.phase_error_ns(clock[0].now_ns(), clock[1])
-            self._phase_min_ns = min(self._phase_min_ns, err)
-            self._phase_max_ns = max(self._phase_max_ns, err)
         # A token bucket: MAX_CATCH_UP_FACTOR x real time of samples, at most
         # MAX_CATCH_UP_BURST_S of them at once (plus one source block).
         now = time.monotonic()
@@ -396,22 +394,19 @@ class DaqNode(Node):
         self.diag.publish(level, msg, values)
 
     def _phase_report(self) -> dict[str, object]:
-        """The ticks' phase against the sample clock over the last window; re-aligns the timer
-        when the earliest tick drifted out of place (see :mod:`ins_daq_driver.pacing`)."""
-        lo, hi = self._phase_min_ns, self._phase_max_ns
-        self._phase_min_ns, self._phase_max_ns = math.inf, -math.inf
+        """How late the ticks came after their instants over the last window, ms."""
+        lo, hi = self._late_min_ns, self._late_max_ns
+        self._late_min_ns, self._late_max_ns = math.inf, -math.inf
         if not math.isfinite(lo):
             return {}
-        margin_ns = self.pacing.margin_s * 1e9
-        if (lo < -margin_ns / 2 or lo > MAX_TICK_LATE_S * 1e9) and self._align_timer is None:
-            self._realigned += 1
-            self._schedule_ticks()
-        return {"tick_late_min_ms": round(lo / 1e6, 3), "tick_late_max_ms": round(hi / 1e6, 3),
-                "tick_realigned": self._realigned}
+        return {"tick_late_min_ms": round(lo / 1e6, 3), "tick_late_max_ms": round(hi / 1e6, 3)}
 
     def close(self) -> None:
         if not self._closed:
             self._closed = True
+            self._stop.set()
+            if self._pacer is not threading.current_thread():
+                self._pacer.join(timeout=2.0)
             self.source.stop()
 
 

@@ -11,11 +11,8 @@ placed ``margin`` after the last sample of each batch is due, the first sample o
 former fixed 20 ms batches). Fewer, larger batches cost less CPU per sample (the publish calls
 stay; the per-tick work is shared).
 
-The ticks sit on the source's sample clock only if the timer runs on the same clock (the steady
-clock) with the right phase: :meth:`Pacing.first_tick_ns` is where to start it,
-:meth:`Pacing.phase_error_ns` how far a tick is from its place (a timer period rounded to whole
-nanoseconds slips by a fraction of a nanosecond per tick; the node re-aligns when the error
-leaves ``[−margin / 2, max_late]``).
+``daq_node``'s publisher thread sleeps until :meth:`Pacing.first_tick_ns` after its previous
+tick, computed from the sample clock each time (so the ticks never slip against it).
 """
 
 from __future__ import annotations
@@ -62,9 +59,3 @@ class Pacing:
         p = self.period_s * 1e9
         m = max(0, math.ceil((now_ns - base) / p))
         return math.ceil(base + m * p)
-
-    def phase_error_ns(self, now_ns: int, mono0_ns: int) -> float:
-        """How late (> 0) or early (< 0) a tick at ``now_ns`` is against the nearest tick
-        instant."""
-        p = self.period_s * 1e9
-        return (now_ns - self._base_ns(mono0_ns) + p / 2) % p - p / 2
