@@ -185,10 +185,11 @@ def test_play_timing_rate_topics_and_clock(procs: ProcessManager, ros: RosHarnes
     ros.spin_for(0.3)
     assert player.popen.returncode == 0, player.output()[-2000:]
     assert len(got) == 600 and not temps  # topic selection
-    # stamps never rewritten
-    assert [m.header.stamp.nanosec for _, m in got[:3]] == \
-        [imu(i, np.random.default_rng(5)).header.stamp.nanosec for i in range(1)] + \
-        [m.header.stamp.nanosec for _, m in got[1:3]]
+    # header stamps never rewritten: every message carries the stamp it was written with
+    # (T0_NS + i·0.5 ms, unrelated to the log times t0 + i·3.33 ms and to the play time)
+    sent = [imu(i, np.random.default_rng(5)).header.stamp for i in range(600)]
+    assert [(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in got] == \
+        [(s.sec, s.nanosec) for s in sent]
     wall = np.array([t for t, _ in got], dtype=np.int64)
     span_s = (wall[-1] - wall[0]) / 1e9
     assert span_s == pytest.approx(599 * 3_333_333 / 1e9 / 2.0, rel=0.05)  # --rate 2
