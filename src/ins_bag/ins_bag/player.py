@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import sys
 import threading
 import time
@@ -202,6 +203,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="play only these topics (default: all)")
     parser.add_argument("--clock", action="store_true",
                         help="publish /clock with the bag time (for use_sim_time)")
+    parser.add_argument("--foxglove", nargs="?", type=int, const=8765, default=None,
+                        metavar="PORT", help="also serve the played topics to Foxglove on "
+                                             "ws://127.0.0.1:PORT (default 8765)")
     parser.add_argument("--clock-rate", type=float, default=100.0, metavar="HZ",
                         help="/clock rate with --clock (default 100)")
     parser.add_argument("--delay", type=float, default=0.5, metavar="S",
@@ -238,7 +242,7 @@ def run(args: argparse.Namespace) -> int:
     BagReader(opts.bag).close()  # a bad bag fails here, before ROS starts
     # SIGINT (even when it arrived ignored), SIGTERM and SIGHUP stop the playback cleanly.
     with StopSignals("ins play", force_exit_s=10.0) as stop, \
-            ros_context(["ins_play"]) as context:
+            ros_context(["ins_play"]) as context, contextlib.ExitStack() as stack:
         node: PlayerNode | None = None
         try:
             node = PlayerNode(opts, context=context)
@@ -246,6 +250,14 @@ def run(args: argparse.Namespace) -> int:
             stop.on_stop(player.request_stop)  # the pacing thread stops at once
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(node)
+            if args.foxglove is not None:  # Foxglove live in this process (ins_cockpit)
+                from ins_cockpit.foxglove_live import FoxgloveBridge
+
+                bridge = FoxgloveBridge(context, port=args.foxglove)
+                stack.callback(bridge.close)
+                executor.add_node(bridge.node)
+                print(f"ins play: Foxglove on ws://127.0.0.1:{bridge.port}", file=sys.stderr,
+                      flush=True)
             print(f"ins play: playing {opts.bag} ({len(node.topics)} topics)"
                   + (", looping" if opts.loop else ""), file=sys.stderr, flush=True)
             node.start()

@@ -235,6 +235,10 @@ def add_arguments(p: argparse.ArgumentParser, demo: bool = False) -> None:
         p.add_argument("--seed", type=int, default=0, help="seed of the simulation")
         p.add_argument("--work-dir", type=Path, default=Path("out/bringup"),
                        help="logs and the simulated receiver's pty link (default out/bringup)")
+        p.add_argument("--foxglove", action="store_true",
+                       help="also serve the graph's topics to Foxglove (ins foxglove)")
+        p.add_argument("--foxglove-port", type=int, default=8765,
+                       help="port of the Foxglove server on 127.0.0.1 (default 8765)")
     p.add_argument("--no-gps", action="store_true", help="start without gps_node")
     p.add_argument("--gps-outage", action="append", default=[], metavar="START:END",
                    help="simulated receiver silent from START to END s of simulated time "
@@ -303,6 +307,10 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.monotonic()
     # SIGINT (even when it arrived ignored), SIGTERM and SIGHUP stop the graph in order.
     with StopSignals("ins bringup") as stop, running_graph(opts, args.work_dir, stop) as graph:
+        if args.foxglove:  # the Foxglove server beside the graph (ins_cockpit.foxglove_live)
+            ns = ("--namespace", opts.namespace) if opts.namespace else ()
+            graph.start(NodeSpec("ins_bringup", "ins", "foxglove", is_node=False,
+                                 args=("foxglove", "--port", str(args.foxglove_port), *ns)))
         print(f"ins bringup: {mode}; " + ", ".join(p.name for p in graph.procs)
               + f"; logs in {graph.log_dir}; Ctrl-C stops", flush=True)
         while not stop.requested:

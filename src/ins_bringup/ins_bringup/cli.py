@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "allan": ("ins_calib.allan_cli", "Allan deviation and noise terms of a static recording"),
     "simulate": ("ins_calib.simulate", "write a recording of the simulated board offline"),
     "cockpit": ("ins_cockpit.cli", "the live cockpit page: horizon, compass, track, buttons"),
+    "foxglove": ("ins_cockpit.foxglove_live", "the graph's topics live in Foxglove (WebSocket)"),
 }
 
 
