@@ -137,3 +137,13 @@ def test_bad_board_files_fail_with_one_line() -> None:
 def test_missing_board_file_is_config_error(tmp_path: object) -> None:
     with pytest.raises(ConfigError):
         load_board("/nonexistent/board.yaml")
+
+
+def test_the_cached_converter_gives_the_same_bits_as_volts_to_imu() -> None:
+    board = load_board(repo_root() / "config" / "board_eth2000.yaml")
+    rng = np.random.default_rng(9)
+    conv = board.imu_converter()
+    for n in (1, 4, 300):
+        volts = rng.uniform(0.0, 5.0, (n, 7))
+        for a, b in zip(conv(volts), board.volts_to_imu(volts), strict=True):
+            assert a.tobytes() == b.tobytes()

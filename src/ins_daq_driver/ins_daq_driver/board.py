@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -193,6 +194,18 @@ class Board:
         """ADC volts (N, 7) → imu_link (accel_b_m_s2 (N, 3), rate_b_rad_s (N, 3), temp_c (N,))."""
         si = self.volts_to_si(volts)
         return (self.board_to_imu(si[:, 0:3]), self.board_to_imu(si[:, 3:6]), si[:, 6])
+
+    def imu_converter(self) -> Callable[[Array], tuple[Array, Array, Array]]:
+        """:meth:`volts_to_imu` with the per-channel vectors computed once (the same arithmetic,
+        so the same bits; for a node converting a few samples at a time)."""
+        zero_v, zero_si, v_per_si = self.zero_v(), self.zero_si(), self.v_per_si()
+        rot_t = self.imu_from_board.T  # the same view board_to_imu multiplies with
+
+        def convert(volts: Array) -> tuple[Array, Array, Array]:
+            si = zero_si + (volts - zero_v) / v_per_si
+            return si[:, 0:3] @ rot_t, si[:, 3:6] @ rot_t, si[:, 6]
+
+        return convert
 
     def imu_to_volts(self, accel_b_m_s2: Array, rate_b_rad_s: Array, temp_c: Array) -> Array:
         """Inverse of :meth:`volts_to_imu` (no quantisation, no clipping)."""

@@ -185,6 +185,7 @@ class DaqNode(Node):
         self._enc_imu = imu_encoder(v["frame_id"], v["linear_acceleration_stddev"] ** 2,
                                     v["angular_velocity_stddev"] ** 2)
         self._enc_temp = temperature_encoder(v["frame_id"], v["temperature_stddev"] ** 2)
+        self._to_imu = self.board.imu_converter()
         # Volts safely inside these bounds are not at the lowest / highest ADC code.
         self._v_lo = self.board.v_min + 1.5 * self.board.lsb_v
         self._v_hi = self.board.v_min + (self.board.max_code - 1.5) * self.board.lsb_v
@@ -315,7 +316,7 @@ class DaqNode(Node):
         volts = block.volts
         if volts.min() < self._v_lo or volts.max() > self._v_hi:
             self._saturated += self.board.saturated(volts).sum(axis=0)
-        accel, rate, temp = self.board.volts_to_imu(volts)
+        accel, rate, temp = self._to_imu(volts)
         imu_b = self._enc_imu.encode(block.t_ns, {"linear_acceleration": accel,
                                                   "angular_velocity": rate})
         pub_imu = self.pub_imu.publish
