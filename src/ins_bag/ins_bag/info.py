@@ -46,6 +46,8 @@ class BagInfo:
     recorder_lost: dict[str, int] | None = None
     #: messages missing by header stamps per periodic topic (never received, any cause)
     recorder_stamp_gaps: dict[str, int] | None = None
+    #: topic -> "message / schema encoding" of channels that are not ROS 2 CDR (a ROS 1 bag)
+    foreign_encodings: dict[str, str] | None = None
 
 
 def bag_info(path: str | os.PathLike[str]) -> BagInfo:
@@ -69,6 +71,7 @@ def bag_info(path: str | os.PathLike[str]) -> BagInfo:
                                            ("lost_dds", "sequence_gaps")),
             recorder_stamp_gaps=_recorder_counts(r.metadata.get("ins_recorder"),
                                                  ("stamp_gaps",)),
+            foreign_encodings=r.foreign_encodings() or None,
         )
 
 
@@ -81,7 +84,8 @@ def _recorder_counts(records: list[dict[str, str]] | None,
         for key, value in records[-1].items():
             kind, _, topic = key.partition(":")
             if kind in kinds and topic:
-                out[topic] = out.get(topic, 0) + int(value)
+                # a sample dropped by the writer is both a lost event and a gap: once
+                out[topic] = max(out.get(topic, 0), int(value))
     except ValueError:
         return None
     return out
@@ -123,6 +127,11 @@ def format_info(info: BagInfo) -> str:
                                                      "; missing by stamps (never received): "
                                                      + ", ".join(f"{t} {n}"
                                                                  for t, n in gaps.items())))
+    if info.foreign_encodings:
+        encs = sorted(set(info.foreign_encodings.values()))
+        lines.append(f"Encoding:     {len(info.foreign_encodings)} topic(s) not ROS 2 CDR "
+                     f"({', '.join(encs)}): ins play skips them, ins replay and ins recover "
+                     "refuse them")
     lines += [
         "Topics:",
     ]

@@ -13,7 +13,14 @@ node treats as a reset), ``--clock`` (publish ``rosgraph_msgs/Clock`` on ``/cloc
 message is also sent right before the first message of each pass).
 
 QoS: each topic is offered with the reliability and durability the recorded publishers offered
-(``offered_qos_profiles``), KEEP_LAST with the larger of the recorded depth and 1000.
+(``offered_qos_profiles``), KEEP_LAST with the largest of the recorded depth, 1000 and two
+seconds of the topic at the play rate.
+
+Other people's bags: messages are published in log-time order whatever the file's layout
+(:meth:`ins_bag.reader.BagReader.messages` merges chunks and topics through the index with
+bounded memory). A topic whose message type is not installed, or whose messages are not ROS 2
+CDR (a ROS 1 bag, JSON), is skipped with a warning, as ``ros2 bag play`` does, and counted in the
+final line; a bag with nothing playable is one error line.
 """
 
 from __future__ import annotations
@@ -31,9 +38,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ins_bag.errors import SchemaNotFoundError
 from ins_bag.reader import BagReader
 from ins_bag.rosmsg import message_class
-from ins_common.errors import ConfigError
+from ins_common.errors import ConfigError, InsError
 
 __all__ = ["PlayOptions", "PlayerNode", "add_arguments", "run"]
 
@@ -75,15 +83,17 @@ class PlayerNode(Node):
             missing = sorted(wanted - {t if t.startswith("/") else "/" + t for t in types})
             if missing:
                 raise ConfigError(f"{opts.bag} has no topic {', '.join(missing)}")
-        self.topics = sorted(t for t in types if wanted is None or
-                             (t if t.startswith("/") else "/" + t) in wanted)
+        selected = sorted(t for t in types if wanted is None or
+                          (t if t.startswith("/") else "/" + t) in wanted)
+        self.skipped = self._skip_unplayable(selected, types)
+        self.topics = [t for t in selected if t not in self.skipped]
         self._pubs: dict[str, Any] = {}
         for topic in self.topics:
             cls = message_class(types[topic])
             offered = self.reader.qos(topic)
             reliable = not offered or all(q.reliability == "reliable" for q in offered)
             latched = bool(offered) and all(q.durability == "transient_local" for q in offered)
-            depth = max([1000, *[q.depth for q in offered]])
+            depth = max([1000, self._burst_depth(topic), *[q.depth for q in offered]])
             qos = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST, depth=depth,
                 reliability=(ReliabilityPolicy.RELIABLE if reliable
@@ -104,6 +114,37 @@ class PlayerNode(Node):
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._play, name="ins_player", daemon=True)
         self.error: BaseException | None = None
+
+    def _burst_depth(self, topic: str) -> int:
+        """Two seconds of ``topic`` at the play rate: a reliable KEEP_LAST writer drops what a
+        slow subscriber has not acknowledged beyond its depth."""
+        span = self.reader.time_range_ns()
+        n = self.reader.message_counts().get(topic, 0)
+        if span is None or span[1] <= span[0]:
+            return 0
+        return min(100_000, int(2.0 * n / ((span[1] - span[0]) / 1e9) * self.opts.rate))
+
+    def _skip_unplayable(self, selected: list[str], types: dict[str, str]) -> dict[str, str]:
+        """topic -> why it cannot be played (warned once each); nothing playable is an error."""
+        skipped: dict[str, str] = {}
+        for topic, enc in self.reader.foreign_encodings(selected).items():
+            skipped[topic] = f"not ROS 2 CDR ({enc})"
+        for topic in selected:
+            if topic in skipped:
+                continue
+            try:
+                message_class(types[topic])
+            except SchemaNotFoundError:
+                skipped[topic] = f"message type {types[topic] or '(none)'} is not installed"
+        if selected and len(skipped) == len(selected):
+            profile = f"profile {self.reader.profile!r}" if self.reader.profile else "no profile"
+            reasons = sorted(set(skipped.values()))
+            raise InsError(f"{self.opts.bag}: nothing to play ({profile}; "
+                           f"{'; '.join(reasons[:3])}): ins play publishes ROS 2 CDR messages "
+                           "of installed types")
+        for topic, why in sorted(skipped.items()):
+            self.get_logger().warning(f"skipping {topic}: {why}")
+        return skipped
 
     def start(self) -> None:
         self._thread.start()
@@ -276,8 +317,14 @@ def run(args: argparse.Namespace) -> int:
                 f", publish lateness p{q} "
                 f"{late[min(len(late) - 1, len(late) * q // 100)] / 1e6:.3f} ms"
                 for q in (50, 99)) if late else ""
+            skipped = ""
+            if node.skipped:
+                counts = node.reader.message_counts()
+                lost = sum(counts.get(t, 0) for t in node.skipped)
+                skipped = (f"; skipped {len(node.skipped)} topic(s), {lost} messages: "
+                           + ", ".join(sorted(node.skipped)))
             print(f"ins play: published {node.stats.published} messages "
-                  f"({node.stats.passes} pass(es)){pct}", file=sys.stderr)
+                  f"({node.stats.passes} pass(es)){pct}{skipped}", file=sys.stderr)
         finally:
             if node is not None:
                 node.close()

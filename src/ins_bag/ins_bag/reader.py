@@ -12,9 +12,16 @@ Used by ``ins replay`` (issue 4)::
     for m in reader.messages(["/imu/data_raw", "/imu/temperature"]):
         m.topic, m.msgtype, m.log_time_ns, m.publish_time_ns, m.data   # data: CDR bytes
 
-Messages come in file order, which for bags written by :class:`ins_bag.writer.BagWriter` (and by
-``ros2 bag record``) is receive order, i.e. ``log_time`` order. Topic names match exactly or
-with the leading ``/`` left out (``imu/data_raw`` selects ``/imu/data_raw``).
+Messages come in ``log_time`` order (ties in file order), whatever the writer did: chunks are
+taken from the index (or the scan) by their time range; a chunk that overlaps no other is read
+alone (its messages sorted if they are not), overlapping chunks — a bag written grouped by topic,
+several writers — are merged with a heap, each chunk decompressed only when the merge reaches its
+start time and dropped when done, so memory holds the chunks that overlap in time, never the
+bag. An unchunked file is read twice when its messages are out of order (first their times and
+offsets, then the records in order). ``messages(..., log_time_order=False)`` gives file order.
+Topic names match exactly or with the leading ``/`` left out (``imu/data_raw`` selects
+``/imu/data_raw``). :meth:`BagReader.foreign_encodings` names channels that are not ROS 2 CDR
+(a ROS 1 bag, JSON, protobuf): no tool here can decode them, and they say so.
 
 MCAP record layout (https://mcap.dev/spec): ``opcode u8, length u64, body``; strings are ``u32
 length + UTF-8``, maps ``u32 byte length + pairs``; all little endian.
@@ -22,10 +29,12 @@ length + UTF-8``, maps ``u32 byte length + pairs``; all little endian.
 
 from __future__ import annotations
 
+import heapq
 import os
 import struct
 import zlib
-from collections.abc import Iterable, Iterator
+from array import array
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
@@ -82,6 +91,9 @@ class ChunkInfo:
     end_ns: int
     compression: str
     counts: dict[int, int] = field(default_factory=dict)
+
+
+_Selector = Callable[[int], "tuple[str, str] | None"]
 
 
 def _str(buf: bytes, off: int) -> tuple[str, int]:
@@ -218,13 +230,29 @@ class BagReader:
     def qos(self, topic: str) -> list[OfferedQos]:
         return self._channel_by_topic(topic).qos
 
+    def foreign_encodings(self, topics: Iterable[str] | None = None) -> dict[str, str]:
+        """topic -> "message encoding / schema encoding" of the channels that are not ROS 2
+        (``cdr`` with a ``ros2msg``/``ros2idl`` schema or none), among ``topics`` (all if None)."""
+        wanted = None if topics is None else {"/" + t.lstrip("/") for t in topics}
+        out: dict[str, str] = {}
+        for c in self.channels.values():
+            if wanted is not None and "/" + c.topic.lstrip("/") not in wanted:
+                continue
+            s = self.schemas.get(c.schema_id)
+            senc = s.encoding if s is not None else ""
+            if c.message_encoding != "cdr" or senc not in ("", "ros2msg", "ros2idl"):
+                out[c.topic] = f"{c.message_encoding or 'none'} / {senc or 'no schema'}"
+        return out
+
     def messages(
         self,
         topics: Iterable[str] | None = None,
         start_ns: int | None = None,
         end_ns: int | None = None,
+        log_time_order: bool = True,
     ) -> Iterator[BagMessage]:
-        """Messages on ``topics`` (all if None) with ``start_ns <= log_time < end_ns``.
+        """Messages on ``topics`` (all if None) with ``start_ns <= log_time < end_ns``, in
+        log-time order (``log_time_order=False``: file order; see the module docstring).
 
         In a closed (indexed) file a damaged chunk raises :class:`BagFormatError`; in a file
         cut short the readable messages are given and the damage is in :attr:`problems`.
@@ -247,24 +275,118 @@ class BagReader:
             return chan_ok[cid]
 
         if self._unchunked:
+            yield from self._unchunked_messages(sel, lo, hi, log_time_order)
+            return
+        wanted_ids = {cid for cid in self.channels if sel(cid) is not None}
+        chunks = [c for c in self.chunks if not (c.end_ns < lo or c.start_ns >= hi)
+                  and (not c.counts or wanted_ids & c.counts.keys())]
+        if not log_time_order:
+            for chunk in chunks:
+                yield from self._chunk_selection(chunk, sel, lo, hi, sort=False)
+            return
+        chunks.sort(key=lambda c: (c.start_ns, c.offset))
+        group: list[ChunkInfo] = []
+        group_end = -1
+        for chunk in chunks:
+            if group and chunk.start_ns > group_end:
+                yield from self._merge(group, sel, lo, hi)
+                group = []
+            group.append(chunk)
+            group_end = max(group_end, chunk.end_ns)
+        if group:
+            yield from self._merge(group, sel, lo, hi)
+
+    # -- log-time order ---------------------------------------------------------------------
+
+    def _chunk_selection(self, chunk: ChunkInfo, sel: _Selector, lo: int, hi: int,
+                         sort: bool = True) -> list[BagMessage]:
+        """The selected messages of one chunk (in log-time order with ``sort``)."""
+        records = self._read_chunk(chunk, strict=self.indexed)
+        if records is None:
+            return []
+        out = []
+        for cid, log_t, pub_t, data in self._chunk_messages(records):
+            s = sel(cid)
+            if s is not None and lo <= log_t < hi:
+                out.append(BagMessage(s[0], s[1], log_t, pub_t, data))
+        if sort and any(out[i].log_time_ns > out[i + 1].log_time_ns
+                        for i in range(len(out) - 1)):
+            out.sort(key=lambda m: m.log_time_ns)  # stable: ties keep file order
+        return out
+
+    def _merge(self, group: list[ChunkInfo], sel: _Selector, lo: int, hi: int
+               ) -> Iterator[BagMessage]:
+        """Chunks overlapping in time (sorted by start), merged by log time: a chunk is read
+        when the merge reaches its start, released when its last message is out."""
+        if len(group) == 1:
+            yield from self._chunk_selection(group[0], sel, lo, hi)
+            return
+        heap: list[tuple[int, int, int, list[BagMessage]]] = []  # (time, chunk no., pos, msgs)
+        nxt = 0
+        while True:
+            while nxt < len(group) and (not heap or group[nxt].start_ns <= heap[0][0]):
+                msgs = self._chunk_selection(group[nxt], sel, lo, hi)
+                if msgs:
+                    heapq.heappush(heap, (msgs[0].log_time_ns, nxt, 0, msgs))
+                nxt += 1
+            if not heap:
+                return
+            _, k, j, msgs = heapq.heappop(heap)
+            # a run of this chunk up to the next head or the next chunk's start
+            limit = min(heap[0][0] if heap else 2**64,
+                        group[nxt].start_ns if nxt < len(group) else 2**64)
+            n = len(msgs)
+            yield msgs[j]
+            j += 1
+            while j < n and msgs[j].log_time_ns < limit:
+                yield msgs[j]
+                j += 1
+            if j < n:
+                heapq.heappush(heap, (msgs[j].log_time_ns, k, j, msgs))
+
+    def _unchunked_messages(self, sel: _Selector, lo: int, hi: int, ordered: bool
+                            ) -> Iterator[BagMessage]:
+        """Messages of a file without chunks (or a mix): file order when that is log-time
+        order (or asked for); else the message records are located first, then read sorted."""
+        times = array("q")
+        offsets = array("q")
+        nested = False
+        last = -1
+        in_order = True
+        problems = list(self.problems)  # the scan at opening has noted the damage already
+        for off, op, _, body in self._records():
+            if op == _OP_MESSAGE:
+                cid, _, log_t, _ = _MSG.unpack_from(body, 0)
+                if sel(cid) is not None and lo <= log_t < hi:
+                    in_order = in_order and log_t >= last
+                    last = log_t
+                    times.append(log_t)
+                    offsets.append(off)
+            elif op == _OP_CHUNK:
+                nested = True
+        self.problems = problems
+        if in_order or not ordered or nested:
+            found: list[BagMessage] = []
             for cid, log_t, pub_t, data in self._scan_unchunked_messages():
                 s = sel(cid)
                 if s is not None and lo <= log_t < hi:
-                    yield BagMessage(s[0], s[1], log_t, pub_t, data)
+                    m = BagMessage(s[0], s[1], log_t, pub_t, data)
+                    if nested and ordered:
+                        found.append(m)  # a rare mix of chunks and loose messages: in memory
+                    else:
+                        yield m
+            found.sort(key=lambda m: m.log_time_ns)
+            yield from found
             return
-        wanted_ids = {cid for cid in self.channels if sel(cid) is not None}
-        for chunk in self.chunks:
-            if chunk.end_ns < lo or chunk.start_ns >= hi:
-                continue
-            if chunk.counts and not (wanted_ids & chunk.counts.keys()):
-                continue
-            records = self._read_chunk(chunk, strict=self.indexed)
-            if records is None:
-                continue
-            for cid, log_t, pub_t, data in self._chunk_messages(records):
-                s = sel(cid)
-                if s is not None and lo <= log_t < hi:
-                    yield BagMessage(s[0], s[1], log_t, pub_t, data)
+        order = sorted(range(len(times)), key=times.__getitem__)
+        for i in order:
+            rec = self._read_at(offsets[i], 9)
+            _, length = _REC.unpack(rec)
+            body = self._fh.read(length)
+            cid, _, log_t, pub_t = _MSG.unpack_from(body, 0)
+            s = sel(cid)
+            assert s is not None
+            yield BagMessage(s[0], s[1], log_t, pub_t, bytes(body[_MSG.size:]))
 
     # -- opening ----------------------------------------------------------------------------
 

@@ -5,7 +5,8 @@ possibly with a half-written chunk at the end. :class:`ins_bag.reader.BagReader`
 file and keeps every complete record (damaged chunks are skipped and reported); this module
 writes those messages, schemas, channels (with their QoS metadata) and metadata records into a
 new file with :class:`ins_bag.writer.BagWriter`, which adds indexes, statistics and the ``rosbag2``
-record. The original file is never modified (pure; no rclpy).
+record. The original file is never modified (pure; no rclpy). Channels that are not ROS 2 CDR
+(a ROS 1 bag) are refused in one line: the writer would relabel them.
 """
 
 from __future__ import annotations
@@ -43,6 +44,13 @@ def recover(
         if not reader.channels:
             raise BagFormatError(
                 f"{src}: no channel records survived: there is nothing to recover")
+        foreign = reader.foreign_encodings()
+        if foreign:  # the writer writes ROS 2 CDR: never relabel other encodings as that
+            topic = sorted(foreign)[0]
+            raise BagFormatError(
+                f"{src}: {len(foreign)} topic(s) are not ROS 2 CDR (profile "
+                f"{reader.profile!r}; {topic}: {foreign[topic]}): ins recover rewrites ROS 2 "
+                "bags only (the mcap CLI's 'mcap recover' keeps any encoding); nothing written")
         comp = compression or (reader.compressions() or ["zstd"])[0]
         if comp not in COMPRESSIONS:
             comp = "zstd"
