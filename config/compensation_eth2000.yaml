@@ -30,8 +30,18 @@
 # ~3050 ticks per °C/s (at 1 °C/min, 51 ticks ≈ 9 °/s: "of similar size to the static part").
 # dtdt_tau_s is the lag of the sensor behind the board air (ENV05: its large mass, ~200 s).
 name: eth2000
-# Smoothing time constant of the dT/dt estimate, s (> 0).
+# Lag of the sensor behind the board air for the dT/dt term, s (> 0; per channel override).
 dtdt_tau_s: 30.0
+# Smoothing time constant of the dT/dt estimate, s (> 0).
+dtdt_smooth_s: 5.0
+# 1-σ noise floor of the temperature channel, °C (>= 0): at least its quantisation step/√12
+# (AD780 channel: 15.6 mV/°C, 1 LSB = 1.2207 mV = 0.078 °C, /√12 = 0.023 °C). The measured
+# noise is used when larger.
+temperature_noise_floor_c: 0.023
+# A change of the mean temperature since the reference, and a dT/dt, is compensated only beyond
+# this many standard errors of its estimate (soft threshold), so the channel's noise and steps
+# cannot invent a drift (>= 0; 0 = compensate every change).
+significance_sigma: 3.0
 channels:
   accel_x: {poly: [0.0833, 0.0], si_per_unit: 0.054413, mean_window_s: 60.0}
   accel_y: {poly: [-0.0833, 0.0], si_per_unit: 0.054413, mean_window_s: 60.0}

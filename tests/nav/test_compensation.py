@@ -11,7 +11,9 @@ from navdata import (
     ImuData,
     arrays,
     compensation,
+    make_aided_config,
     make_config,
+    perfect_imu,
     run_core,
     sim_board_imu,
     tilt_deg,
@@ -26,6 +28,7 @@ from ins_nav_core.compensation import (
     load_compensation,
 )
 from ins_nav_core.core import NavCore
+from ins_sim.trajectory import make_trajectory
 
 ENC03_TICK_DEG_S = 0.18219
 ADXL_TICK_MG = 5.549
@@ -127,3 +130,50 @@ def test_compensation_reduces_the_gyro_drift_in_a_temperature_ramp(chamber_run: 
         res[comp] = tilt_deg(arrays(outs)["euler"])[-1]
     assert res[False] > 2.0  # the ramp's dT/dt drives the ENC03 far (≈ 0.3°/s)
     assert res[True] < 0.25 * res[False]
+
+
+@pytest.mark.parametrize("config", ["defaults", "paper_unregulated"])
+@pytest.mark.parametrize("temp_every", [1, 60])
+def test_a_quantised_noisy_temperature_channel_invents_no_drift(
+    config: str, temp_every: int,
+) -> None:
+    """Issue 17's case: a perfect IMU at rest whose temperature channel has only the board's
+    12-bit steps (0.078 °C) and 0.03 °C of noise around a constant 25 °C. Compensation on (the
+    default), no temperature history before the start: the tracker must not take the first,
+    quantised reading or the noise for a trend (< 0.05° tilt, < 0.5 m after 34 s). Before the
+    fix: up to 0.22° (defaults) and 3° / 180 m (unregulated)."""
+    cfg = make_aided_config() if config == "defaults" else make_config(righting=False)
+    lsb = 0.078
+    for seed in range(3):
+        d = perfect_imu(make_trajectory("static_level"), 34.0)
+        rng = np.random.default_rng(seed)
+        d.temp_c = np.round((25.0 + 0.03 * rng.standard_normal(len(d.t_ns))) / lsb) * lsb
+        core = NavCore(cfg, compensation())
+        _, outs = run_core(core, d, temp_every=temp_every)
+        assert core.compensating
+        a = arrays(outs)
+        assert tilt_deg(a["euler"])[-1] < 0.05, seed
+        assert np.linalg.norm(a["pos"][-1]) < 0.5, seed
+
+
+def test_the_significance_threshold_passes_a_real_change() -> None:
+    """The soft threshold takes only the noise margin off: a 1 °C step of the mean temperature
+    and a 0.02 °C/s ramp are compensated to within a few standard errors."""
+    m = compensation()
+    tr = m.tracker()
+    rng = np.random.default_rng(1)
+    t = 0
+    for _ in range(50):  # 10 s at 5 Hz at 25 °C: the reference
+        t += 200_000_000
+        tr.update(t, 25.0 + 0.03 * rng.standard_normal())
+    ref = tr.reference()
+    assert all(abs(v) < 1e-12 for v in tr.relative_biases(m, ref))
+    for k in range(3000):  # 600 s of a 0.02 °C/s ramp
+        t += 200_000_000
+        tr.update(t, 25.0 + 0.02 * 0.2 * k + 0.03 * rng.standard_normal())
+    rel = tr.relative_biases(m, ref)
+    raw = tr.biases(m)
+    for j in (3, 4):  # the ENC03: static slope and dT/dt term
+        c = m.channels[j]
+        full = raw[j] - c.bias(ref.means[c.mean_window_s], 0.0)
+        assert rel[j] == pytest.approx(full, rel=0.02), CHANNELS[j]

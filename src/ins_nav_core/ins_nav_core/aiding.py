@@ -47,16 +47,15 @@ else the first fix after it moved by the solution's position at that fix.
 
 from __future__ import annotations
 
-import copy
 import math
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ins_nav_core.aiding_gps import GpsUpdates, skew
+from ins_nav_core.aiding_history import Dynamic, StateHistory, order
 from ins_nav_core.aiding_types import (
-    COV_KNOWN,
     COV_UNKNOWN,
     STATUS_NO_FIX,
     AidingConfig,
@@ -64,8 +63,7 @@ from ins_nav_core.aiding_types import (
     GpsFix,
     GpsVelocity,
 )
-from ins_nav_core.step import filter_update, rotate_heading
-from ins_sim.geodesy import geodetic_to_enu
+from ins_nav_core.step import filter_update
 
 if TYPE_CHECKING:
     from ins_nav_core.core import NavCore
@@ -73,40 +71,10 @@ if TYPE_CHECKING:
 __all__ = ["Aiding", "AidingConfig", "AidingCounters", "GpsFix", "GpsVelocity"]
 
 Float = NDArray[np.float64]
-@dataclass
-class _Dynamic:
-    """What a snapshot must restore besides the state record and P."""
-
-    next_step_ns: int = 0
-    steps: list[Float] = field(default_factory=list)  # per-step sums (n, Σx 6, Σx² 6)
-    acc: Float = field(default_factory=lambda: np.zeros(13))
-    last_zupt_ns: int = -(2**62)
-    at_rest: bool = False
-    heading_aligned: bool = False
-    rejections_in_row: int = 0  # position fixes refused by the gate in a row
-    vel_rejections_in_row: int = 0  # velocities refused by the gate in a row
-    last_update_ns: int | None = None
-    last_nis: float = 0.0
-
-    def copy(self) -> _Dynamic:
-        c = copy.copy(self)
-        c.steps = list(self.steps)  # the arrays in it are never changed in place
-        c.acc = self.acc.copy()
-        return c
-
-
-def _order(item: tuple[int, int, Any]) -> tuple[int, int, int]:
-    """Measurements apply by stamp; at one stamp the fix before the velocity, whatever order
-    they arrived in (then arrival), so the solution does not depend on the arrival order."""
-    return item[0], 0 if isinstance(item[2], GpsFix) else 1, item[1]
-
-
-def _skew(v: Float) -> Float:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-class Aiding:
-    """The filter's measurements, rest detector, datum and state history for one core."""
+class Aiding(GpsUpdates, StateHistory):
+    """The filter's measurements, rest detector, datum and state history for one core (the GPS
+    measurement models in :class:`~ins_nav_core.aiding_gps.GpsUpdates`, the history and
+    roll-back in :class:`~ins_nav_core.aiding_history.StateHistory`)."""
 
     def __init__(self, config: AidingConfig, core: NavCore) -> None:
         self.config = config
@@ -119,14 +87,14 @@ class Aiding:
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self) -> None:
-        self.dyn = _Dynamic()
+        self.dyn = Dynamic()
         self._queue: list[tuple[int, int, Any]] = []  # (stamp, seq, measurement) not applied yet
         self._applied: list[tuple[int, int, Any]] = []  # applied, kept for re-propagation
         self._seq = 0
         self._rollback_to: int | None = None
         self._recount: set[int] = set()  # measurements re-applied by a roll-back: counted once
         self._rerun = False
-        self._snaps: list[tuple[int, Any, Float, _Dynamic, list[tuple[int, int, Any]]]] = []
+        self._snaps: list[tuple[int, Any, Float, Dynamic, list[tuple[int, int, Any]]]] = []
         self._hist_t: list[NDArray[np.int64]] = []
         self._hist_imu: list[Float] = []
         # temperature corrections as applied (stamp, comp, t_temp_ns, has_temp, comp_on), so a
@@ -156,7 +124,7 @@ class Aiding:
         self._set_allowed()
 
     def reset_history(self, t_ns: int) -> None:
-        self.dyn = _Dynamic(next_step_ns=t_ns)
+        self.dyn = Dynamic(next_step_ns=t_ns)
         self._queue = [m for m in self._queue if m[0] > t_ns]
         self._applied, self._snaps, self._hist_t, self._hist_imu = [], [], [], []
         self.comp_events = []
@@ -216,7 +184,7 @@ class Aiding:
         self._seq += 1
         item = (int(t_ns), self._seq, m)
         self._queue.append(item)
-        self._queue.sort(key=_order)
+        self._queue.sort(key=order)
         if t_ns <= t_last:  # late: roll back before the next samples (once for all late ones)
             self._rollback_to = t_ns if self._rollback_to is None else min(self._rollback_to,
                                                                             t_ns)
@@ -340,7 +308,7 @@ class Aiding:
         ct = s["c_nb"].reshape(3, 3).T
         H = np.zeros((2, 15))
         H[:, 3:6] = ct[1:3]
-        H[:, 6:9] = (ct @ _skew(v))[1:3]
+        H[:, 6:9] = (ct @ skew(v))[1:3]
         r = -(ct @ v)[1:3]
         R = np.eye(2) * self.config.nhc_sigma_m_s ** 2
         if self._update(H, r, R, gate=False) and not self._rerun:
@@ -365,168 +333,6 @@ class Aiding:
             self._apply_fix(t_m, m)
         else:
             self._apply_velocity(t_m, m)
-
-    def _apply_fix(self, t_m: int, fix: GpsFix) -> None:
-        core = self.core
-        s = core._st[0]
-        dt = max(0.0, (t_m - int(s["t_prev_ns"])) * 1e-9)
-        c = s["c_nb"].reshape(3, 3)
-        cl = c @ np.asarray(self.config.lever_arm_m)
-        pred = s["pos_enu_m"] + s["vel_enu_m_s"] * dt + cl
-        if self.datum is None:  # odom origin = the position of initialisation
-            from ins_sim.geodesy import enu_to_geodetic
-
-            lat, lon, alt = enu_to_geodetic(-pred, (fix.lat_deg, fix.lon_deg, fix.alt_m))
-            self.datum = (float(lat), float(lon), float(alt))
-        z = geodetic_to_enu(fix.lat_deg, fix.lon_deg, fix.alt_m, self.datum)
-        cov = self._fix_cov(fix)
-        H = np.zeros((3, 15))
-        H[:, 0:3] = np.eye(3)
-        H[:, 3:6] = dt * np.eye(3)
-        H[:, 6:9] = -_skew(cl)
-        if self._update(H, np.asarray(z - pred, dtype=np.float64), cov, gate=True):
-            self._accepted(t_m)
-            self.counters.fixes_used += self._counting
-        else:
-            self._rejected(z - cl, None, cov)
-
-    def _fix_cov(self, fix: GpsFix) -> Float:
-        """ENU covariance of a fix: as given (KNOWN), its diagonal (DIAGONAL_KNOWN,
-        APPROXIMATED), or ``gps_unknown_sigma_m`` (UNKNOWN)."""
-        cov = np.asarray(fix.cov_enu_m2, dtype=np.float64).reshape(3, 3)
-        if fix.cov_type == COV_UNKNOWN:
-            return np.eye(3) * self.config.gps_unknown_sigma_m ** 2
-        if fix.cov_type != COV_KNOWN:
-            return np.diag(np.diag(cov))
-        return cov
-
-    def _apply_velocity(self, t_m: int, vel: GpsVelocity) -> None:
-        core = self.core
-        s = core._st[0]
-        v = np.asarray(vel.vel_enu_m_s, dtype=np.float64)
-        cov = np.asarray(vel.cov_m2_s2, dtype=np.float64).reshape(3, 3)
-        if self.config.heading_from_course and not self.dyn.heading_aligned:
-            self._align_heading(v, cov)
-        H = np.zeros((3, 15))
-        H[:, 3:6] = np.eye(3)
-        if self._update(H, v - s["vel_enu_m_s"], cov, gate=True):
-            self.dyn.vel_rejections_in_row = 0
-            self.dyn.last_update_ns = t_m
-            self.counters.velocities_used += self._counting
-        else:
-            self._rejected(None, v, cov)
-
-    def _accepted(self, t_m: int) -> None:
-        self.dyn.rejections_in_row = 0
-        self.dyn.last_update_ns = t_m
-
-    def _rejected(self, pos: Float | None, vel: Float | None, cov: Float) -> None:
-        """A measurement refused by the gate. Position fixes and velocities count apart: a
-        solution whose velocity is far off (and overconfident) refuses every GPS velocity while
-        its position still passes, so each kind resets itself after ``gps_max_rejections`` in
-        a row."""
-        self.counters.rejected_innovation += self._counting
-        d = self.dyn
-        if pos is not None:
-            d.rejections_in_row += 1
-            if d.rejections_in_row < self.config.gps_max_rejections:
-                return
-            d.rejections_in_row = 0
-        else:
-            d.vel_rejections_in_row += 1
-            if d.vel_rejections_in_row < self.config.gps_max_rejections:
-                return
-            d.vel_rejections_in_row = 0
-        # The solution is far from a consistent GPS: take the GPS and start the filter again.
-        core = self.core
-        s = core._st[0]
-        P = core.errors.P
-        if pos is not None:
-            s["pos_enu_m"] = pos
-            P[0:3, :] = 0.0
-            P[:, 0:3] = 0.0
-            P[0:3, 0:3] = cov
-        if vel is not None:
-            s["vel_enu_m_s"] = vel
-            P[3:6, :] = 0.0
-            P[:, 3:6] = 0.0
-            P[3:6, 3:6] = cov
-        self.counters.gps_resets += self._counting
-
-    def _align_heading(self, v: Float, cov: Float) -> None:
-        speed = float(math.hypot(v[0], v[1]))
-        if speed < self.config.heading_min_speed_m_s:
-            return
-        core = self.core
-        s = core._st[0]
-        c = s["c_nb"].reshape(3, 3)
-        yaw_fwd = math.atan2(c[1, 0], c[0, 0])  # ENU yaw of the forward axis
-        delta = math.atan2(v[1], v[0]) - yaw_fwd
-        delta = math.atan2(math.sin(delta), math.cos(delta))
-        rotate_heading(core._st, core._cfg, delta)
-        s["vel_enu_m_s"] = v
-        P = core.errors.P
-        P[3:6, :] = 0.0
-        P[:, 3:6] = 0.0
-        P[3:6, 3:6] = cov
-        P[8, :] = 0.0
-        P[:, 8] = 0.0
-        P[8, 8] = math.radians(5.0) ** 2 + float(cov[0, 0] + cov[1, 1]) / speed ** 2
-        self.dyn.heading_aligned = True
-        self.counters.heading_alignments += 1
-
-    # ------------------------------------------------------------------ history
-    def _snapshot(self) -> None:
-        core = self.core
-        s = core._st
-        self._snaps.append((int(s[0]["t_prev_ns"]), s.copy(), core.errors.P.copy(),
-                            self.dyn.copy(), list(self._applied)))
-
-    def _trim(self, t_ns: int) -> None:
-        horizon = t_ns - round(self.config.gps_max_age_s * 1e9)
-        while len(self._snaps) > 1 and self._snaps[1][0] <= horizon:
-            self._snaps.pop(0)
-        if not self._snaps:
-            return
-        t0 = self._snaps[0][0]
-        while self._hist_t and self._hist_t[0][-1] <= t0:
-            self._hist_t.pop(0)
-            self._hist_imu.pop(0)
-        self._applied = [a for a in self._applied if a[0] > t0]
-        while self.comp_events and self.comp_events[0][0] <= t0:
-            self.comp_events.pop(0)
-
-    def _rollback(self, t_m: int) -> None:
-        """Re-navigate from the snapshot before ``t_m`` with the measurement in the queue."""
-        k = max((i for i, sn in enumerate(self._snaps) if sn[0] < t_m), default=None)
-        if k is None:
-            return
-        t_snap, st, P, dyn, applied_then = self._snaps[k]
-        core = self.core
-        s = core._st[0]
-        keep = {"righting_on": s["righting_on"].copy()}
-        redo = [a for a in self._applied if a not in applied_then]
-        t_all = np.concatenate(self._hist_t) if self._hist_t else np.zeros(0, np.int64)
-        imu_all = np.concatenate(self._hist_imu) if self._hist_imu else np.zeros((0, 6))
-        sel = t_all > t_snap
-        t_re, imu_re = t_all[sel], imu_all[sel]
-        core._st[:] = st
-        for f, v in keep.items():
-            core._st[0][f] = v
-        core.errors.P[:] = P
-        self.dyn = dyn.copy()
-        self._queue = sorted(self._queue + redo, key=_order)
-        self._applied = list(applied_then)
-        self._snaps = self._snaps[:k]
-        self._hist_t = [t_all[~sel]] if (~sel).any() else []
-        self._hist_imu = [imu_all[~sel]] if (~sel).any() else []
-        self.counters.rollbacks += 1
-        self._recount = {a[1] for a in redo}
-        self._rerun = True
-        try:
-            core.renavigate(t_re, imu_re, [e for e in self.comp_events if e[0] > t_snap])
-        finally:
-            self._rerun = False
 
     # ------------------------------------------------------------------ views
     def status(self) -> dict[str, object]:

@@ -57,6 +57,9 @@ class AlignmentResult:
     temperature_ref_c: float | None = None
     stddev: tuple[float, ...] = ()
     samples: int = 0
+    # Angle between the window's mean specific force and the body z axis, rad: the tilt that
+    # assume_level attributes to the accelerometer offsets.
+    gravity_tilt_rad: float = 0.0
 
 
 class AlignmentWindow:
@@ -147,7 +150,8 @@ class AlignmentWindow:
             euler = (math.atan2(fy, fz), math.atan2(fx, math.hypot(fy, fz)), 0.0)
         else:
             raise ValueError(f"unknown init_mode {cfg.mode!r}")
+        tilt = math.acos(max(-1.0, min(1.0, fb[2] / norm)))
         return AlignmentResult(
             True, "initialised", accel_bias, rate_bias, euler, temperature_ref_c,
-            tuple(std), n,
+            tuple(std), n, tilt,
         )

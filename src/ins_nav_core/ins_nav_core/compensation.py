@@ -38,6 +38,7 @@ __all__ = [
     "CHANNELS",
     "ChannelModel",
     "CompensationModel",
+    "TemperatureReference",
     "TemperatureTracker",
     "fit_channel",
     "load_compensation",
@@ -70,6 +71,16 @@ class CompensationModel:
     dtdt_tau_s: float = 30.0
     dtdt_smooth_s: float = 5.0
     name: str = ""
+    # 1-σ noise floor of the temperature channel (its quantisation step/√12 at least), °C, and
+    # how many standard errors a change must exceed before it is compensated (see
+    # TemperatureTracker.relative_biases).
+    temperature_noise_floor_c: float = 0.0
+    significance_sigma: float = 3.0
+
+    def tracker(self) -> TemperatureTracker:
+        """A tracker with this model's windows, time constants and noise figures."""
+        return TemperatureTracker(self.windows_s, self.dtdt_taus_s, self.dtdt_smooth_s,
+                                  self.temperature_noise_floor_c, self.significance_sigma)
 
     @property
     def windows_s(self) -> tuple[float, ...]:
@@ -126,70 +137,177 @@ def load_compensation(path: str | Path) -> CompensationModel:
     smooth = _float(data, "dtdt_smooth_s", 5.0, str(path))
     if tau <= 0 or smooth <= 0:
         raise ConfigError(f"{path}: 'dtdt_tau_s' and 'dtdt_smooth_s' must be > 0")
-    return CompensationModel(tuple(models), tau, smooth, str(data.get("name", Path(path).stem)))
+    floor = _float(data, "temperature_noise_floor_c", 0.0, str(path))
+    z = _float(data, "significance_sigma", 3.0, str(path))
+    if floor < 0 or z < 0:
+        raise ConfigError(
+            f"{path}: 'temperature_noise_floor_c' and 'significance_sigma' must be ≥ 0")
+    return CompensationModel(tuple(models), tau, smooth, str(data.get("name", Path(path).stem)),
+                             floor, z)
+
+
+class _Ema:
+    """An exponential mean that is unbiased from its first sample: while fewer than τ/dt samples
+    have arrived it is their plain mean (gain max(1 − e^(−dt/τ), dt/(elapsed + dt))), so a first,
+    quantised reading is not mistaken for a trend. ``var`` is Σw² of its sample weights: the
+    variance of the mean of white noise of unit variance."""
+
+    __slots__ = ("tau_s", "value", "var")
+
+    def __init__(self, tau_s: float) -> None:
+        self.tau_s = tau_s
+        self.value = math.nan
+        self.var = 1.0
+
+    def first(self, x: float) -> None:
+        self.value = x
+        self.var = 1.0
+
+    def add(self, x: float, dt_s: float, elapsed_s: float) -> float:
+        k = 1.0 if self.tau_s <= 0.0 else 1.0 - math.exp(-dt_s / self.tau_s)
+        g = max(k, dt_s / (elapsed_s + dt_s))
+        self.value += g * (x - self.value)
+        self.var = (1.0 - g) ** 2 * self.var + g * g
+        return self.value
+
+
+@dataclass(frozen=True, slots=True)
+class TemperatureReference:
+    """The tracker's estimates when the compensation reference was taken (initialisation)."""
+
+    means: dict[float, float]
+    mean_vars: dict[float, float]
+    dtdt: dict[float, float]
+    noise_c: float
 
 
 class TemperatureTracker:
     """Board temperature state: latest value, window means and a smoothed dT/dt.
 
     ``update`` takes each temperature sample with its time; the exponential means use the
-    actual spacing of the samples, so any temperature rate works.
+    actual spacing of the samples, so any temperature rate works. Every mean is unbiased from the
+    first sample (:class:`_Ema`). ``means`` and ``dtdt`` are the raw estimates (what a fit of the
+    model uses); :meth:`relative_biases` is what the navigation subtracts: only the part of the
+    change since the reference and of dT/dt that is significant against the channel's noise (its
+    measured noise, at least ``noise_floor_c``, e.g. the quantisation step/√12) counts, so noise
+    and quantisation of the temperature channel cannot invent a drift.
     """
 
     def __init__(
         self, windows_s: tuple[float, ...], dtdt_taus_s: tuple[float, ...],
-        dtdt_smooth_s: float = 5.0,
+        dtdt_smooth_s: float = 5.0, noise_floor_c: float = 0.0, significance: float = 3.0,
     ) -> None:
         self.windows_s = windows_s
         self.dtdt_taus_s = dtdt_taus_s
         self.dtdt_smooth_s = dtdt_smooth_s
+        self.noise_floor_c = noise_floor_c
+        self.significance = significance
         self.reset()
 
     def reset(self) -> None:
         self.t_ns: int | None = None
+        self._t0_ns = 0
         self.latest_c = math.nan
-        self.means: dict[float, float] = {w: math.nan for w in self.windows_s}
-        self._slow: dict[float, float] = {tau: math.nan for tau in self.dtdt_taus_s}
-        self.dtdt: dict[float, float] = {tau: 0.0 for tau in self.dtdt_taus_s}
+        self._means = {w: _Ema(0.5 * w) for w in self.windows_s}
+        self._slow = {tau: _Ema(tau) for tau in self.dtdt_taus_s}
+        self._dtdt = {tau: _Ema(self.dtdt_smooth_s) for tau in self.dtdt_taus_s}
+        self._noise = _Ema(60.0)  # of (ΔT)²/2 between successive samples: σ² of white noise
+        self._n = 0
 
     @property
     def valid(self) -> bool:
         return self.t_ns is not None
+
+    @property
+    def means(self) -> dict[float, float]:
+        return {w: e.value for w, e in self._means.items()}
+
+    @property
+    def dtdt(self) -> dict[float, float]:
+        return {tau: (0.0 if self.t_ns is None else e.value) for tau, e in self._dtdt.items()}
+
+    @property
+    def noise_c(self) -> float:
+        """1-σ noise of the temperature channel (measured; at least ``noise_floor_c``), °C."""
+        q = self._noise.value if self._n >= 2 else 0.0
+        return max(math.sqrt(max(q, 0.0)), self.noise_floor_c)
 
     def update(self, t_ns: int, temp_c: float) -> bool:
         """Add one sample; returns False (and ignores it) when it is not finite or goes back."""
         if not math.isfinite(temp_c):
             return False
         if self.t_ns is None:
-            self.t_ns = t_ns
+            self.t_ns = self._t0_ns = t_ns
             self.latest_c = temp_c
-            self.means = {w: temp_c for w in self.windows_s}
-            self._slow = {tau: temp_c for tau in self.dtdt_taus_s}
-            self.dtdt = {tau: 0.0 for tau in self.dtdt_taus_s}
+            for e in self._means.values():
+                e.first(temp_c)
+            for e in self._slow.values():
+                e.first(temp_c)
+            for e in self._dtdt.values():
+                e.first(0.0)
+            self._n = 1
             return True
         dt = (t_ns - self.t_ns) * 1e-9
         if dt <= 0.0:
             return False
+        elapsed = (self.t_ns - self._t0_ns) * 1e-9
+        d = temp_c - self.latest_c
+        if self._n == 1:
+            self._noise.first(0.5 * d * d)
+        else:
+            self._noise.add(0.5 * d * d, dt, elapsed)
+        self._n += 1
         self.t_ns = t_ns
         self.latest_c = temp_c
-        for w in self.windows_s:
-            if w <= 0.0:
-                self.means[w] = temp_c
-            else:
-                k = 1.0 - math.exp(-dt / (0.5 * w))
-                self.means[w] += k * (temp_c - self.means[w])
-        ks = 1.0 - math.exp(-dt / self.dtdt_smooth_s)
-        for tau in self.dtdt_taus_s:
+        for e in self._means.values():
+            e.add(temp_c, dt, elapsed)
+        for tau, e in self._slow.items():
             # d/dt of a first-order lag is (T − T_lag)/τ: a smoothed derivative; smooth it again.
-            k = 1.0 - math.exp(-dt / tau)
-            slow = self._slow[tau] + k * (temp_c - self._slow[tau])
-            self._slow[tau] = slow
-            self.dtdt[tau] += ks * ((temp_c - slow) / tau - self.dtdt[tau])
+            slow = e.add(temp_c, dt, elapsed)
+            self._dtdt[tau].add((temp_c - slow) / tau, dt, elapsed)
         return True
 
     def biases(self, model: CompensationModel) -> tuple[float, ...]:
-        return tuple(c.bias(self.means[c.mean_window_s], self.dtdt[c.dtdt_tau_s])
-                     for c in model.channels)
+        means, dtdt = self.means, self.dtdt
+        return tuple(c.bias(means[c.mean_window_s], dtdt[c.dtdt_tau_s]) for c in model.channels)
+
+    def reference(self) -> TemperatureReference:
+        return TemperatureReference(
+            self.means, {w: e.var for w, e in self._means.items()},
+            self._significant_dtdt(self.noise_c), self.noise_c)
+
+    def _significant_dtdt(self, noise_c: float) -> dict[float, float]:
+        z = self.significance
+        return {tau: _shrink(e.value, z * noise_c * math.sqrt(e.var) / tau)
+                for tau, e in self._dtdt.items()}
+
+    def relative_biases(
+        self, model: CompensationModel, ref: TemperatureReference,
+    ) -> tuple[float, ...]:
+        """b(T̄, Ṫ) − b(T̄_ref, Ṫ_ref) with T̄ − T̄_ref and Ṫ shrunk toward zero by ``significance``
+        standard errors of their estimates (soft threshold: a real change passes, less its
+        noise margin)."""
+        noise = max(self.noise_c, ref.noise_c)
+        z = self.significance
+        dtdt = self._significant_dtdt(noise)
+        means: dict[float, float] = {}
+        for w, e in self._means.items():
+            sd = noise * math.sqrt(e.var + ref.mean_vars[w])
+            means[w] = ref.means[w] + _shrink(e.value - ref.means[w], z * sd)
+        out = []
+        for c in model.channels:
+            w, tau = c.mean_window_s, c.dtdt_tau_s
+            out.append(c.bias(means[w], dtdt[tau]) - c.bias(ref.means[w], ref.dtdt[tau]))
+        return tuple(out)
+
+
+def _shrink(x: float, margin: float) -> float:
+    """Soft threshold: 0 inside ±margin, x ∓ margin outside."""
+    if x > margin:
+        return x - margin
+    if x < -margin:
+        return x + margin
+    return 0.0
 
 
 def fit_channel(

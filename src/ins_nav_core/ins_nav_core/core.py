@@ -53,7 +53,7 @@ from ins_nav_core.aiding import Aiding, GpsFix, GpsVelocity
 from ins_nav_core.alignment import AlignmentResult, AlignmentWindow
 from ins_nav_core.attitude import Mat3, quat_to_matrix
 from ins_nav_core.blocks import NavBlock, NavCounters, NavOutput
-from ins_nav_core.compensation import CompensationModel, TemperatureTracker
+from ins_nav_core.compensation import CompensationModel, TemperatureReference, TemperatureTracker
 from ins_nav_core.errors_model import ErrorModel
 from ins_nav_core.mechanisation import Mechanisation, make_mechanisation
 from ins_nav_core.params import NavConfig
@@ -107,10 +107,8 @@ class NavCore(TemperatureInputs):
         self.config = config
         self.psi0 = math.radians(config.initial_heading_deg)
         self.comp_model = compensation if config.compensation else None
-        windows = self.comp_model.windows_s if self.comp_model else (0.0,)
-        tau = self.comp_model.dtdt_taus_s if self.comp_model else (30.0,)
-        smooth = self.comp_model.dtdt_smooth_s if self.comp_model else 5.0
-        self.temperature = TemperatureTracker(windows, tau, smooth)
+        self.temperature = (self.comp_model.tracker() if self.comp_model
+                            else TemperatureTracker((0.0,), (30.0,), 5.0))
         self._st = new_state()  # the solution (one NAV_STATE record)
         self._cfg = _config_record(config, self.psi0)
         self.righting = Righting(config.righting_config, self._st)
@@ -131,7 +129,7 @@ class NavCore(TemperatureInputs):
         self._temp_newest_ns: int | None = None  # newest stamp handed in since the last restart
         self._temp_last: tuple[int, float] | None = None  # last plausible temperature
         self.t_received_ns: int | None = None  # newest IMU stamp received (maybe held)
-        self._comp_ref: tuple[float, ...] | None = None
+        self._comp_ref: TemperatureReference | None = None
         self.aiding = Aiding(config.aiding, self)
         self._aid = config.aiding.active
         self._clear_solution()
@@ -363,6 +361,7 @@ class NavCore(TemperatureInputs):
             s[name] = 0.0
         s["comp_on"] = 0.0
         s["cov_dt_s"] = 0.0
+        s["cov_fdt_enu"] = 0.0
         s["has_cov"] = 0.0
         self._comp_ref = None
         self.righting.reset()
@@ -400,8 +399,12 @@ class NavCore(TemperatureInputs):
         s["accel_bias_m_s2"] = res.accel_bias_m_s2
         s["gyro_bias_rad_s"] = res.rate_bias_rad_s
         self.mech.set_attitude(*res.euler_rad)
+        tilt_var = self.errors.config.init_tilt_stddev_rad ** 2
+        if self.config.alignment.mode == "assume_level":
+            tilt_var += res.gravity_tilt_rad ** 2  # the board may be tilted that much
+        self.errors.seed_tilt(s["c_nb"], self.config.gravity_m_s2, tilt_var)
         if use_temp and self.comp_model is not None:
-            self._comp_ref = self.temperature.biases(self.comp_model)
+            self._comp_ref = self.temperature.reference()
         s["comp"] = 0.0
         s["comp_on"] = 0.0 if self._comp_ref is None else 1.0
         s["pos_enu_m"] = 0.0

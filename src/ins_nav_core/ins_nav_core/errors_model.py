@@ -12,12 +12,14 @@ navigation frame (C_nb,true = (I + [φ×])·C_nb,est):
 
 This is the propagation a GPS-aided error-state Kalman filter and zero-velocity updates need;
 :meth:`ErrorModel.update` is the generic measurement update (Joseph form) they will call. The
-righting loop is not a Kalman filter, but while it is active it bounds the tilt: the model books
-that by limiting the tilt variance to the loop's steady state (:meth:`ErrorModel.bound_tilt`).
+righting loop is not a Kalman filter, but it is a fixed-gain feedback on the tilt: while it pulls,
+its effect on the error state is part of the dynamics (:func:`propagate`, ``loop_gain``), so the
+covariance shrinks only the tilt the accelerometers can see, and grows with the accelerations
+the loop's gates let through (``loop_var``); there is no cap on the variance.
 Propagation is second order in Φ (Φ = I + F·dt + ½F²dt²), over the time accumulated since the
 last call (the core calls it every ``covariance_interval_s``, not every sample).
 
-The functions (:func:`propagate`, :func:`bound_tilt`, :func:`publish_covariance`,
+The functions (:func:`propagate`, :func:`publish_covariance`,
 :func:`kalman_update`) are written once with explicit loops and compiled into the navigation
 loop (``register_jitable``); :class:`ErrorModel` holds ``P`` and calls them from Python.
 """
@@ -33,7 +35,7 @@ from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 __all__ = [
-    "ErrorModel", "ErrorModelConfig", "bound_tilt", "kalman_update", "propagate",
+    "ErrorModel", "ErrorModelConfig", "kalman_update", "propagate",
     "publish_covariance",
 ]
 
@@ -67,9 +69,18 @@ def _matmul(a: Any, b: Any, out: Any) -> None:
 
 @register_jitable
 def propagate(P: Any, c: Any, fnx: float, fny: float, fnz: float, dt: float,
-              cfg: Any) -> None:
+              cfg: Any, loop_gain: float = 0.0, loop_var: float = 0.0) -> None:
     """``P ← Φ·P·Φᵀ + Q·dt`` in place (``c`` = C_nb row-major, ``f_n`` the specific force in
-    ENU, ``cfg`` a NAV_CONFIG record for the noise figures)."""
+    ENU, ``cfg`` a NAV_CONFIG record for the noise figures).
+
+    ``loop_gain`` > 0: the righting loop pulled (gain c_reg_phi, averaged over ``dt``). It drives
+    the tilt toward the offset-corrected accelerometers' vertical, so the tilt error φ_e, φ_n
+    decays toward the tilt that the horizontal specific-force error −[f_n×]·φ − C_nb·δb_a
+    stands for (u_e = −δf_n/g, u_n = δf_e/g): φ̇_h += −loop_gain·u. A tilt that the
+    accelerometer offsets explain (a tilted board initialised as level) is therefore not
+    reduced. ``loop_var`` (rad²/s) is the noise the loop feeds in: the accelerometer noise and
+    the accelerations it mistook for gravity.
+    """
     if dt <= 0.0:
         return
     F = np.zeros((15, 15))
@@ -81,6 +92,11 @@ def propagate(P: Any, c: Any, fnx: float, fny: float, fnz: float, dt: float,
     F[3, 7], F[3, 8] = fnz, -fny  # −[f_n×]
     F[4, 6], F[4, 8] = -fnz, fnx
     F[5, 6], F[5, 7] = fny, -fnx
+    if loop_gain > 0.0:
+        k = loop_gain / cfg["gravity_m_s2"]
+        for j in range(6, 12):
+            F[6, j] += k * F[4, j]
+            F[7, j] -= k * F[3, j]
     FF = np.empty((15, 15))
     _matmul(F, F, FF)
     Phi = np.empty((15, 15))
@@ -99,23 +115,11 @@ def propagate(P: Any, c: Any, fnx: float, fny: float, fnz: float, dt: float,
         Q[6 + i, 6 + i] += gn2 * dt
         Q[9 + i, 9 + i] += aw2 * dt
         Q[12 + i, 12 + i] += gw2 * dt
+    Q[6, 6] += loop_var * dt
+    Q[7, 7] += loop_var * dt
     for i in range(15):
         for j in range(15):
             P[i, j] = 0.5 * (Q[i, j] + Q[j, i])
-
-
-@register_jitable
-def bound_tilt(P: Any, variance_rad2: float) -> None:
-    """Righting bounds the tilt: scale the tilt rows/columns so their variance ≤ the bound
-    (D·P·D with D diagonal keeps P symmetric positive semi-definite)."""
-    for i in (6, 7):
-        v = P[i, i]
-        if v > variance_rad2:
-            s = math.sqrt(variance_rad2 / v)
-            for j in range(15):
-                P[i, j] *= s
-            for j in range(15):
-                P[j, i] *= s
 
 
 @register_jitable
@@ -209,6 +213,23 @@ class ErrorModel:
             np.full(3, c.gyro_bias_stddev_rad_s ** 2),
         ])
         self.P[:] = np.diag(d)  # in place: the compiled loop holds this array
+
+    def seed_tilt(self, c_nb: Array, gravity_m_s2: float, variance_rad2: float) -> None:
+        """At initialisation the tilt and the accelerometer offsets are one unknown: at rest
+        only their sum is measured (assume_level puts all of it in the offsets,
+        level_from_gravity all of it in the tilt). Replace the tilt block by ``variance_rad2``
+        per horizontal axis, fully correlated with the offsets so that the specific force they
+        explain together, −[f_n×]·φ − C_nb·δb_a, is exact at rest (f_n = g·up)."""
+        c = np.asarray(c_nb, dtype=np.float64).reshape(3, 3)
+        g = gravity_m_s2
+        J = np.zeros((15, 2))
+        J[6, 0] = J[7, 1] = 1.0
+        J[9:12, 0] = -c.T @ np.array([0.0, g, 0.0])  # δb_a = −C_nbᵀ·[f_n×]·φ
+        J[9:12, 1] = -c.T @ np.array([-g, 0.0, 0.0])
+        P = self.P
+        P[6:8, :] = 0.0
+        P[:, 6:8] = 0.0
+        P += variance_rad2 * (J @ J.T)
 
     def update(self, H: Array, residual: Array, R: Array) -> Array:
         """Kalman update of the covariance; returns the error-state correction K·residual."""

@@ -24,8 +24,8 @@ from ins_nav_core.righting import RightingConfig
 if TYPE_CHECKING:
     from ins_nav_core.core import NavCore
 
-__all__ = ["BASE_FRAME", "ODOM_FRAME", "PACKAGE", "PARAMS", "NavConfig", "build_core",
-           "load_compensation_param"]
+__all__ = ["BASE_FRAME", "ODOM_FRAME", "PACKAGE", "PARAMS", "PRESETS", "NavConfig", "build_core",
+           "load_compensation_param", "preset_path"]
 
 PACKAGE = "ins_nav_core"
 ODOM_FRAME = "odom"
@@ -239,6 +239,18 @@ class NavConfig:
                 nhc_min_speed_m_s=float(p.get("nhc_min_speed_m_s", 1.0)),
             ),
         )
+
+
+PRESETS = ("paper_regulated", "paper_unregulated", "paper")
+
+
+def preset_path(name: str) -> Path:
+    """The installed parameter file of a named preset (``config/presets/NAME.yaml``): the
+    paper's modes, ``paper_regulated`` (Table 5: accel-gated righting, no ZUPT, no GPS) and
+    ``paper_unregulated`` (Table 4: no righting either); ``paper`` = ``paper_regulated``."""
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r}; one of {', '.join(PRESETS)}")
+    return config_path(PACKAGE, f"presets/{name}.yaml")
 
 
 def load_compensation_param(value: str) -> CompensationModel:

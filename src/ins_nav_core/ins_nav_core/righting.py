@@ -83,13 +83,35 @@ def correction(s: Any, cfg: Any, fx: float, fy: float, fz: float, wx: float, wy:
     ez = mx * uy - my * ux
     e = s["righting_error_rad"]
     e[0], e[1], e[2] = ex, ey, ez
+    kp = cfg["c_reg_phi"]
+    _track_disturbance(s, kp, ex, ey, ez, dt)
     ki = cfg["c_reg_omega"] * dt
     lim = cfg["righting_max_bias_rad_s"]
     b[0] = min(lim, max(-lim, b[0] - ki * ex))
     b[1] = min(lim, max(-lim, b[1] - ki * ey))
     b[2] = min(lim, max(-lim, b[2] - ki * ez))
-    kp = cfg["c_reg_phi"]
     return kp * ex - b[0], kp * ey - b[1], kp * ez - b[2]
+
+
+@register_jitable
+def _track_disturbance(s: Any, kp: float, ex: float, ey: float, ez: float, dt: float) -> None:
+    """How far the accelerometers' vertical has recently pulled away from the attitude.
+
+    At rest the loop's error is the accelerometer noise, which a low-pass over 0.2/kp averages
+    away; an acceleration the gates let through tilts the measured vertical by ε, the low-passed
+    error shows most of ε before the loop has followed it, and the loop's tilt is then off by up
+    to ε until it has pulled back (time constant 1/kp). The peak of |low-passed error|², held
+    and decaying at 2·kp (the variance's decay), is that disturbance: the tilt variance bound of
+    the covariance (:func:`ins_nav_core.step`) includes it.
+    """
+    lp = s["righting_error_lp_rad"]
+    a = min(1.0, 5.0 * kp * dt) if kp > 0.0 else 1.0
+    lp[0] += a * (ex - lp[0])
+    lp[1] += a * (ey - lp[1])
+    lp[2] += a * (ez - lp[2])
+    m2 = lp[0] * lp[0] + lp[1] * lp[1] + lp[2] * lp[2]
+    held = s["righting_disturbance_rad2"] * math.exp(-2.0 * kp * dt)
+    s["righting_disturbance_rad2"] = m2 if m2 > held else held
 
 
 class Righting:
@@ -131,3 +153,6 @@ class Righting:
         s["righting_gated_s"] = 0.0
         s["righting_holdoff_s"] = 0.0
         s["righting_error_rad"] = 0.0
+        s["righting_error_lp_rad"] = 0.0
+        s["righting_disturbance_rad2"] = 0.0
+        s["righting_active_s"] = 0.0

@@ -36,11 +36,15 @@ NAV_STATE = np.dtype([
     ("righting_gated_s", F8),
     ("righting_active", F8),  # 1.0 while the loop pulls
     ("righting_error_rad", F8, (3,)),
+    ("righting_error_lp_rad", F8, (3,)),  # the loop's error low-passed over 0.2/c_reg_phi
+    ("righting_disturbance_rad2", F8),  # peak-held |low-passed error|², decaying at 2·c_reg_phi
+    ("righting_active_s", F8),  # time the loop pulled since the last covariance propagation
     ("euler_rad", F8, (3,)),  # paper (α, β, γ) — the Euler mechanisation's state
     ("near_singularity", F8),
     ("quat_nb", F8, (4,)),  # the quaternion mechanisation's state
     ("c_nb", F8, (9,)),  # C_nb of the current attitude (either mechanisation)
     ("cov_dt_s", F8),  # time since the last covariance propagation
+    ("cov_fdt_enu", F8, (3,)),  # ∫ f_n dt over that time (the propagation's mean f_n)
     ("has_cov", F8),
     ("cov", F8, (83,)),  # the latest published covariances (COVARIANCE layout)
     ("accel_bias_m_s2", F8, (3,)),  # zero offsets subtracted (initialisation + filter)

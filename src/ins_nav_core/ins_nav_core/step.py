@@ -36,7 +36,6 @@ from numba import njit
 from numba.extending import register_jitable
 
 from ins_nav_core.errors_model import (
-    bound_tilt,
     kalman_update,
     propagate,
     publish_covariance,
@@ -58,17 +57,33 @@ __all__ = [
 
 
 @register_jitable
+def _propagate_span(s: Any, cfg: Any, P: Any, fnx: float, fny: float, fnz: float) -> None:
+    """Propagate P over the time accumulated since the last propagation (with the mean specific
+    force of that time; ``f_n`` is used only for a zero-length span), with the righting
+    loop's share of it: its gain averaged over the span, and the noise it feeds into the tilt —
+    the accelerometer noise through the loop (kp²·(N_a/g)²) and the accelerations it took for
+    gravity (righting._track_disturbance: a disturbance d² held for ~1/kp is 2·kp·d²)."""
+    span = s["cov_dt_s"]
+    fdt = s["cov_fdt_enu"]
+    if span > 0.0:  # the mean specific force over the span: a single sample's noise would
+        fnx, fny, fnz = fdt[0] / span, fdt[1] / span, fdt[2] / span  # feign observability
+    fdt[0], fdt[1], fdt[2] = 0.0, 0.0, 0.0
+    kp = cfg["c_reg_phi"]
+    g = cfg["gravity_m_s2"]
+    share = min(1.0, s["righting_active_s"] / span) if span > 0.0 and g > 0.0 else 0.0
+    sig = cfg["accel_noise_density"] / g if g > 0.0 else 0.0
+    loop_var = share * (kp * kp * sig * sig + 2.0 * kp * s["righting_disturbance_rad2"])
+    propagate(P, s["c_nb"], fnx, fny, fnz, span, cfg, kp * share, loop_var)
+    s["cov_dt_s"] = 0.0
+    s["righting_active_s"] = 0.0
+
+
+@register_jitable
 def _covariance(s: Any, cfg: Any, P: Any, fnx: float, fny: float, fnz: float,
                 dt: float) -> None:
     """Propagate P over the accumulated time and refresh the published covariances."""
     c = s["c_nb"]
-    propagate(P, c, fnx, fny, fnz, s["cov_dt_s"], cfg)
-    s["cov_dt_s"] = 0.0
-    g = cfg["gravity_m_s2"]
-    if s["righting_on"] != 0.0 and s["righting_active"] != 0.0:
-        sig = cfg["accel_noise_density"] / g
-        floor = (cfg["accel_bias_stddev_m_s2"] / g) ** 2
-        bound_tilt(P, sig * sig * cfg["c_reg_phi"] * 0.5 + floor)
+    _propagate_span(s, cfg, P, fnx, fny, fnz)
     bw = 0.5 / dt if dt > 0 else 150.0  # Nyquist bandwidth of the samples
     rate_var = cfg["gyro_noise_density"] ** 2 * bw + cfg["gyro_bias_stddev_rad_s"] ** 2
     accel_var = cfg["accel_noise_density"] ** 2 * bw + cfg["accel_bias_stddev_m_s2"] ** 2
@@ -97,6 +112,8 @@ def nav_step(s: Any, cfg: Any, P: Any, t: int, ax: float, ay: float, az: float,
         wx, wy, wz = wx - gb[0] - 0.0, wy - gb[1] - 0.0, wz - gb[2] - 0.0
     # 4. righting
     cx, cy, cz = correction(s, cfg, fx, fy, fz, wx, wy, wz, dt)
+    if s["righting_active"] != 0.0:
+        s["righting_active_s"] += dt
     rb = s["righting_bias_rad_s"]
     rx, ry, rz = wx - rb[0], wy - rb[1], wz - rb[2]  # bias-corrected, without the pull
     wx, wy, wz = wx + cx, wy + cy, wz + cz
@@ -129,6 +146,10 @@ def nav_step(s: Any, cfg: Any, P: Any, t: int, ax: float, ay: float, az: float,
     a0[0], a0[1], a0[2] = anx, any_, anz
     # 7. covariance, decimated
     s["cov_dt_s"] += dt
+    fdt = s["cov_fdt_enu"]
+    fdt[0] += anx * dt
+    fdt[1] += any_ * dt
+    fdt[2] += (anz + g) * dt
     if s["has_cov"] == 0.0 or s["cov_dt_s"] >= cfg["covariance_interval_s"]:
         _covariance(s, cfg, P, anx, any_, anz + g, dt)
     # outputs (SOLUTION layout)
@@ -187,8 +208,7 @@ def propagate_now(st: Any, cfg_a: Any, P: Any) -> None:
     cfg = cfg_a[0]
     if s["cov_dt_s"] > 0.0:
         a = s["accel_prev_enu_m_s2"]
-        propagate(P, s["c_nb"], a[0], a[1], a[2] + cfg["gravity_m_s2"], s["cov_dt_s"], cfg)
-        s["cov_dt_s"] = 0.0
+        _propagate_span(s, cfg, P, a[0], a[1], a[2] + cfg["gravity_m_s2"])
 
 
 @njit(cache=True)

@@ -19,7 +19,11 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from ins_nav_core.aiding import Aiding
     from ins_nav_core.blocks import NavCounters
-    from ins_nav_core.compensation import CompensationModel, TemperatureTracker
+    from ins_nav_core.compensation import (
+        CompensationModel,
+        TemperatureReference,
+        TemperatureTracker,
+    )
     from ins_nav_core.params import NavConfig
 
 __all__ = ["TemperatureInputs"]
@@ -40,7 +44,7 @@ class TemperatureInputs:
     _t_prev_ns: int | None
     _temp_pending: list[tuple[int, float]]
     _temp_newest_ns: int | None
-    _comp_ref: tuple[float, ...] | None
+    _comp_ref: TemperatureReference | None
     _aid: bool
     _temp_last: tuple[int, float] | None
 
@@ -138,9 +142,7 @@ class TemperatureInputs:
         s["t_temp_ns"] = t_ns
         s["has_temp"] = 1
         if self._comp_ref is not None and self.comp_model is not None:
-            b = self.temperature.biases(self.comp_model)
-            r = self._comp_ref
-            s["comp"] = [b[i] - r[i] for i in range(6)]
+            s["comp"] = self.temperature.relative_biases(self.comp_model, self._comp_ref)
 
     def temperature_ok(self, t_ns: int) -> bool:
         tt = self.temperature.t_ns

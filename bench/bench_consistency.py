@@ -1,0 +1,143 @@
+"""Does the published covariance tell the truth? Scenario × configuration table (issue 17).
+
+The simulated board (``ins_daq_driver.sim_source`` offline, the paper's sensor errors, quantised)
+in every scenario of ``ins_sim`` that the project claims (static_level, static_tilted,
+gyrating, turntable, drive) and every configuration a user gets by name: the defaults
+(``config/strapdown_node.yaml``) with and without a 1 Hz GPS (σ 1.5 m, 0.1 s late, as on a
+live graph), and the paper's presets (``paper_unregulated``: righting off, ``paper_regulated``:
+the paper's accel-gated righting). Each run navigates from the initialisation at rest; every
+1 s epoch after it is compared with the truth:
+
+- tilt: the attitude error's east/north components φ_e, φ_n against the published 2×2 of the
+  pose covariance (χ² ≤ 6.18 is inside the 2σ ellipse); heading: φ_u against its σ;
+- horizontal position against the published 2×2 (GPS runs: in the datum's frame).
+
+Reported per (scenario, configuration): the share of epochs inside 2σ and the ratio of the
+published σ (RMS over the epochs) to the real RMS error, for tilt, heading and position.
+The goal (issue 17): share 0.80–0.99 and ratio ≤ 4 everywhere. Run:
+
+    INS_BENCH_SEEDS=5 python bench/run.py -k nav_consistency
+    python bench/bench_consistency.py [--seeds 5] [--scenario drive]   # the full table
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchcase import Figure, case
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "tests" / "nav"))
+
+import navdata  # noqa: E402
+
+SCENARIOS = {"static_level": 60.0, "static_tilted": 60.0, "gyrating": 60.0,
+             "turntable": 60.0, "drive": 130.0}
+CONFIGS = ("defaults+gps", "defaults", "paper_regulated", "paper_unregulated")
+KINDS = ("tilt", "heading", "position")
+
+
+def _config(name: str) -> Any:
+    if name.startswith("defaults"):
+        return navdata.make_aided_config()
+    return navdata.make_config(righting=(name == "paper_regulated"))
+
+
+def _quat_to_c(q: Any) -> Any:
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def run_one(scenario: str, config: str, seed: int) -> dict[str, tuple[float, float]]:
+    """{kind: (share inside 2σ, published σ / real RMS error)} for one run."""
+    from ins_nav_core.core import NavCore
+    from ins_sim.geodesy import geodetic_to_enu
+
+    d = navdata.sim_board_imu(scenario, SCENARIOS[scenario], seed=seed, rest_s=10.0)
+    gps = config.endswith("+gps")
+    fixes, vels = (navdata.gps_measurements(d.truth, d.t_ns, seed=seed) if gps else ([], []))
+    core = NavCore(_config(config), navdata.compensation())
+    valid, out, cov = navdata.run_aided(core, d, fixes, vels, latency_s=0.1)
+    assert d.truth is not None
+    off = (geodetic_to_enu(*core.aiding.datum, navdata.DATUM) if gps and core.aiding.datum
+           else np.zeros(3))
+    t = d.t_ns * 1e-9
+    start = t[np.argmax(valid)] + 1.0 if valid.any() else np.inf
+    rate = round(1.0 / (t[1] - t[0]))
+    idx = np.flatnonzero(valid & (t >= start))[::rate]
+    if len(idx) == 0:
+        return {k: (float("nan"), float("nan")) for k in KINDS}
+    c_est = _quat_to_c(out[idx, 9:13])
+    c_true = _quat_to_c(d.truth.quat_nb[idx])
+    dc = c_true @ np.swapaxes(c_est, 1, 2)  # ≈ I + [φ×]
+    phi = 0.5 * np.stack([dc[:, 2, 1] - dc[:, 1, 2], dc[:, 0, 2] - dc[:, 2, 0],
+                          dc[:, 1, 0] - dc[:, 0, 1]], -1)
+    pos_err = out[idx, 0:3] + off - d.truth.pos_n_m[idx]
+    pose = cov[idx, 0:36].reshape(-1, 6, 6)
+    res: dict[str, tuple[float, float]] = {}
+    for kind, err, blk in (("tilt", phi[:, :2], pose[:, 3:5, 3:5]),
+                           ("heading", phi[:, 2:3], pose[:, 5:6, 5:6]),
+                           ("position", pos_err[:, :2], pose[:, 0:2, 0:2])):
+        chi2 = np.einsum("ni,ni->n", err, np.linalg.solve(blk, err[..., None])[..., 0])
+        limit = 6.18 if err.shape[1] == 2 else 4.0
+        sigma = np.sqrt(np.mean(np.trace(blk, axis1=1, axis2=2)))
+        rms = np.sqrt(np.mean(np.sum(err ** 2, axis=1)))
+        res[kind] = (float(np.mean(chi2 <= limit)), float(sigma / max(rms, 1e-12)))
+    return res
+
+
+def table(seeds: int, scenarios: list[str]) -> dict[tuple[str, str], dict[str, tuple[float,
+                                                                                     float]]]:
+    """Median over seeds of each figure, per (scenario, configuration)."""
+    out = {}
+    for sc in scenarios:
+        for cf in CONFIGS:
+            runs = [run_one(sc, cf, s) for s in range(seeds)]
+            out[(sc, cf)] = {k: (float(np.median([r[k][0] for r in runs])),
+                                 float(np.median([r[k][1] for r in runs]))) for k in KINDS}
+    return out
+
+
+def print_table(tab: dict[tuple[str, str], dict[str, tuple[float, float]]]) -> None:
+    print(f"{'scenario':14s} {'configuration':18s} " + " ".join(
+        f"{k + ' in2σ':>13s} {k + ' σ/err':>13s}" for k in KINDS))
+    for (sc, cf), r in tab.items():
+        print(f"{sc:14s} {cf:18s} " + " ".join(
+            f"{r[k][0]:13.2f} {r[k][1]:13.2f}" for k in KINDS))
+
+
+@case("nav_consistency")
+def nav_consistency() -> list[Figure]:
+    """Covariance honesty: share inside 2σ and σ/real error over scenarios × configurations."""
+    seeds = int(os.environ.get("INS_BENCH_SEEDS", "3"))
+    tab = table(seeds, list(SCENARIOS))
+    print_table(tab)
+    figs = []
+    for kind in KINDS:
+        shares = [r[kind][0] for r in tab.values()]
+        ratios = [r[kind][1] for r in tab.values()]
+        figs.append(Figure(f"{kind}: lowest share inside 2σ (all scenarios × configs)",
+                           float(np.nanmin(shares)), "", None, "", "≥ 0.80"))
+        figs.append(Figure(f"{kind}: highest share inside 2σ", float(np.nanmax(shares)), "",
+                           None, "", "≤ 0.99"))
+        figs.append(Figure(f"{kind}: largest published σ / real RMS error",
+                           float(np.nanmax(ratios)), "", None, "", "≤ 4"))
+    return figs
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--scenario", action="append", choices=list(SCENARIOS))
+    a = ap.parse_args()
+    print_table(table(a.seeds, a.scenario or list(SCENARIOS)))
