@@ -250,6 +250,9 @@ def add_arguments(p: argparse.ArgumentParser, demo: bool = False) -> None:
                    help="override a parameter, e.g. strapdown_node.mechanisation=quaternion")
     p.add_argument("--params-file", action="append", default=[], metavar="NODE=FILE",
                    help="extra parameter file for a node (applied after config/)")
+    p.add_argument("--preset", choices=("paper_regulated", "paper_unregulated", "paper"),
+                   help="strapdown_node in one of the paper's modes (config/presets/NAME.yaml; "
+                        "applied before --params-file)")
 
 
 def options_from_args(args: argparse.Namespace) -> BringupOptions:
@@ -268,6 +271,10 @@ def options_from_args(args: argparse.Namespace) -> BringupOptions:
             raise ConfigError(f"--param must look like NODE.NAME=VALUE with NODE one of "
                               f"{', '.join(NODES)}, got {key!r}")
         opts.params.setdefault(node, {})[pname] = value
+    if getattr(args, "preset", None):
+        from ins_nav_core.params import preset_path
+
+        opts.params_files.setdefault("strapdown_node", []).append(preset_path(args.preset))
     for node, path in _pairs(args.params_file, "--params-file"):
         if node not in NODES:
             raise ConfigError(f"--params-file: unknown node {node!r}")

@@ -1,4 +1,4 @@
-"""``ins replay IN.mcap -o OUT.mcap [--params FILE.yaml] [--set NAME=VALUE …]``.
+"""``ins replay IN.mcap -o OUT.mcap [--preset NAME] [--params FILE.yaml] [--set NAME=VALUE …]``.
 
 Runs the navigation core offline over the recorded ``imu/data_raw``, ``imu/temperature``,
 ``gps/fix`` and ``gps/vel`` (found under any namespace, or named with ``--imu-topic``,
@@ -7,8 +7,9 @@ namespace) as fast as the machine allows and writes what the live
 ``strapdown_node`` would publish for the same input — ``ins/odom``, ``imu/data``,
 ``ins/attitude``, ``ins/fix``, ``ins/datum`` — stamped with the input stamps (log time = the
 input sample's log time). Parameters: the node's defaults (``config/strapdown_node.yaml``), then
-a ROS parameter file (``--params``), then ``--set`` overrides, each validated like the node
-validates them.
+a named preset (``--preset paper_regulated|paper_unregulated``, ``config/presets/``), then a ROS
+parameter file (``--params``), then ``--set`` overrides, each validated like the node validates
+them.
 
 Messages are processed in log-time order, as the live node receives them, in batches of
 ``BATCH`` messages, through the node's own parts: the batch's IMU and temperature messages are
@@ -47,7 +48,7 @@ from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
 from ins_nav_core.mounting import Frames
 from ins_nav_core.outputs import FrameTable, OutputStage
-from ins_nav_core.params import PACKAGE, PARAMS, build_core
+from ins_nav_core.params import PACKAGE, PARAMS, PRESETS, build_core, preset_path
 
 __all__ = ["InputTopics", "add_arguments", "choose_topics", "load_params", "run"]
 
@@ -255,6 +256,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gps-vel-topic", help="GPS velocity, TwistWithCovarianceStamped "
                         "(default: gps/vel in the IMU's namespace or any)")
     parser.add_argument("-o", "--output", required=True, help="output MCAP bag")
+    parser.add_argument("--preset", choices=PRESETS,
+                        help="a named configuration (config/presets/), applied before --params")
     parser.add_argument("--params", help="ROS parameter file (/**: ros__parameters: ...)")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="override one strapdown_node parameter (repeatable)")
@@ -264,15 +267,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="progress bar on stderr (auto: long bags on a terminal)")
 
 
-def load_params(params_file: str | None, sets: list[str]) -> dict[str, Any]:
-    """The node's defaults, then ``params_file``, then ``NAME=VALUE`` overrides, validated."""
+def load_params(params_file: str | None, sets: list[str],
+                preset: str | None = None) -> dict[str, Any]:
+    """The node's defaults, then the ``preset``, then ``params_file``, then ``NAME=VALUE``
+    overrides, validated."""
     specs = {p.name: p for p in PARAMS}
     values: dict[str, Any] = dict(load_node_params(config_path(PACKAGE, "strapdown_node.yaml")))
-    if params_file:
-        extra = load_node_params(params_file)
+    files = ([str(preset_path(preset))] if preset else []) + ([params_file] if params_file else [])
+    for path in files:
+        extra = load_node_params(path)
         unknown = sorted(set(extra) - set(specs))
         if unknown:
-            raise ConfigError(f"{params_file}: unknown strapdown_node parameters: "
+            raise ConfigError(f"{path}: unknown strapdown_node parameters: "
                               f"{', '.join(unknown)}")
         values.update(extra)
     for item in sets:
@@ -293,7 +299,7 @@ def load_params(params_file: str | None, sets: list[str]) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    params = load_params(args.params, list(args.set))
+    params = load_params(args.params, list(args.set), args.preset)
     core = build_core(params)
     src = Path(args.input)
     out_path = Path(args.output)
