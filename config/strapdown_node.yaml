@@ -182,8 +182,11 @@
     # Subscribe imu/data_raw and imu/temperature best-effort (for drivers that publish
     # best-effort) instead of reliable. bool.
     best_effort: false
-    # Subscription queue depth, messages, range 10 .. 100000 (≥ 1 s of data at 2 kHz).
-    queue_depth: 2000
+    # Queue depth of the subscriptions and of the output publishers, messages, range
+    # 10 .. 100000: 5 s of data at 2 kHz (as ins record's), so a node stalled that long on a
+    # loaded machine loses nothing; a longer stall drops the oldest samples, counted as
+    # imu_input_lost on /diagnostics (with 2000, a 1.5 s stall lost 0.5 s of samples).
+    queue_depth: 10000
     # Publish the outputs for every n-th IMU sample (1 = every sample), range 1 .. 1000.
     publish_every: 1
     # Period of the /diagnostics status, s, range 0.1 .. 60.

@@ -92,7 +92,9 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     assert last == sent - 1 and np.all(np.diff(stamps) > 0)
     assert recorded + lost == last - first + 1, (recorded, lost, sent, first, text[-1500:])
     assert lost > 0
-    assert int(meta["sequence_gaps:/acc/imu"]) + int(meta["lost_dds:/acc/imu"]) == lost
+    # a reader queue overwritten: sequence gaps; a writer that dropped what this reader had
+    # not acknowledged: a lost event and a gap for the same message (counted once)
+    assert max(int(meta["sequence_gaps:/acc/imu"]), int(meta["lost_dds:/acc/imu"])) == lost
     # the stamps say the same where the period was learnt (not while learning)
     assert 0 < int(meta["stamp_gaps:/acc/imu"]) <= lost
     assert f"LOST /acc/imu {lost}" in text
@@ -103,6 +105,52 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     assert warn, [d.message for d in diags]
     counts = [int(d.message.split()[0]) for d in warn]  # "N message(s) lost", growing to lost
     assert all(0 < a <= b <= lost for a, b in zip(counts, [*counts[1:], lost], strict=True))
+
+
+@pytest.mark.integration
+@pytest.mark.timeout(120)
+def test_strapdown_node_counts_the_samples_it_never_got(procs: ProcessManager,
+                                                        ros: RosHarness) -> None:
+    """strapdown_node stopped (SIGSTOP) while daq_node publishes more than its writer keeps
+    (1 s at 2 kHz): the samples it lost are counted on its /diagnostics (WARN), never silent."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import Imu
+
+    from ins_common.ros.qos import reliable
+
+    diags: list[dict[str, str]] = []
+    seen = [0]
+    obs = ros.node("input_loss_observer")
+    obs.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: diags.extend({kv.key: kv.value for kv in s.values} | {"_level": s.level,
+                                                                        "_msg": s.message}
+                               for s in m.status if s.name.startswith("strapdown_node")),
+        reliable(100))
+    obs.create_subscription(Imu, "imu/data_raw", lambda m: seen.__setitem__(0, seen[0] + 1),
+                            reliable(20000))
+    procs.start("ins_daq_driver", "daq_node", ["--ros-args", "-p", "rate_hz:=2000.0"])
+    nav = procs.start("ins_nav_core", "strapdown_node")
+
+    def counted(pred: Any) -> bool:
+        return any("imu_input_lost" in d and int(d.get("samples", 0)) > 0 and pred(d)
+                   for d in diags)
+
+    assert ros.spin_until(lambda: counted(lambda d: True), 60.0), nav.output()[-2000:]
+    assert all(d["imu_input_lost"] == "0" for d in diags), diags[-1]
+    os.kill(nav.pid, signal.SIGSTOP)
+    try:
+        before = seen[0]
+        assert ros.spin_until(lambda: seen[0] - before >= 5000, 30.0)  # 2.5 s at 2 kHz
+    finally:
+        os.kill(nav.pid, signal.SIGCONT)
+    assert ros.spin_until(lambda: counted(lambda d: int(d["imu_input_lost"]) > 0), 30.0), \
+        nav.output()[-2000:]
+    lost = next(d for d in diags if int(d.get("imu_input_lost", 0)) > 0)
+    assert lost["_level"] == b"\x01" and "lost before the node" in lost["_msg"], lost
+    assert int(lost["imu_input_lost"]) < seen[0]
+    assert int(lost["imu_input_lost"]) == max(int(lost["imu_lost_events"]),
+                                              int(lost["imu_sequence_gaps"]))
 
 
 def test_late_simulated_start_is_caught_up_bounded(ros: RosHarness) -> None:

@@ -216,6 +216,14 @@ class _TopicStats:
     single_publisher: bool = False
     stamps: StampGaps | None = None  # periodic stamped topics: missing for any reason
 
+    @property
+    def missing(self) -> int:
+        """Messages lost: a sample the writer dropped before this reader had it is both a
+        DDS lost event and a sequence gap (counted once); a KEEP_LAST reader overwritten
+        before its samples were taken is a gap only; with several publishers only events
+        count."""
+        return max(self.lost, self.gaps)
+
 
 class RecorderNode(Node):
     """Discovers and records topics into a :class:`BagWriter` (owned by the caller).
@@ -443,7 +451,7 @@ class RecorderNode(Node):
 
     @property
     def lost_total(self) -> int:
-        return sum(s.lost + s.gaps for s in self.stats.values())
+        return sum(s.missing for s in self.stats.values())
 
     def loss_summary(self) -> dict[str, str]:
         """Per topic received / DDS lost / sequence gaps (the bag's ``ins_recorder`` record)."""
@@ -477,7 +485,7 @@ class RecorderNode(Node):
         for topic, st in sorted(self.stats.items()):
             values[f"{topic} received"] = st.received
             if st.lost or st.gaps:
-                values[f"{topic} lost"] = st.lost + st.gaps
+                values[f"{topic} lost"] = st.missing
             if st.stamps is not None and st.stamps.missing:
                 values[f"{topic} missing by stamps"] = st.stamps.missing
         upstream = sum(self.stamp_gaps().values())
@@ -742,7 +750,7 @@ def run(args: argparse.Namespace) -> int:
     counts = writer.topic_counts()
     lost = node.lost_total if node is not None else 0
     what = "0 lost" if not lost else "LOST " + ", ".join(
-        f"{t} {st.lost + st.gaps}" for t, st in sorted(node.stats.items())
+        f"{t} {st.missing}" for t, st in sorted(node.stats.items())
         if st.lost or st.gaps)
     upstream = node.stamp_gaps() if node is not None else {}
     if upstream:

@@ -45,7 +45,7 @@ from ins_common.ros.params import declare_parameters
 from ins_common.ros.qos import best_effort, latched, reliable
 from ins_common.ros.runner import run_node
 from ins_common.ros.stamps import ns_to_stamp
-from ins_common.ros.take import take_waiting
+from ins_common.ros.take import InputLoss, take_waiting, take_waiting_with_info
 from ins_nav_core import cdr
 from ins_nav_core.core import NavBlock, NavOutput, NavPhase
 from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
@@ -139,8 +139,10 @@ class StrapdownNode(Node):
         self._vel_sub = self.create_subscription(TwistWithCovarianceStamped, "gps/vel",
                                                  self._on_gps_vel, reliable(50),
                                                  callback_group=data_group)
+        self._imu_loss = InputLoss()  # samples that never reached the core (counted, reported)
         self._imu_sub = self.create_subscription(Imu, "imu/data_raw", self._on_imu, sub_qos,
-                                                 callback_group=data_group, raw=True)
+                                                 callback_group=data_group, raw=True,
+                                                 event_callbacks=self._imu_loss.event_callbacks())
         self._temp_sub = self.create_subscription(
             Temperature, "imu/temperature", self._on_temperature, sub_qos,
             callback_group=data_group, raw=True)
@@ -185,7 +187,7 @@ class StrapdownNode(Node):
         """One more message already waiting for ``sub`` (None when its queue is empty)."""
         return take_waiting(sub)
 
-    def _on_imu(self, data: bytes) -> None:
+    def _on_imu(self, data: bytes, info: Any) -> None:
         """Integrate this sample and every sample already waiting (one executor dispatch per
         batch instead of per sample: the executor's per-callback overhead would otherwise limit
         the node to a few hundred samples per second). Waiting temperature samples are handed
@@ -202,11 +204,13 @@ class StrapdownNode(Node):
         while (vl := self._take(self._vel_sub)) is not None:
             gps.append(vl)
         datas = [data]
+        self._imu_loss.seen(info)
         for _ in range(_DRAIN_MAX):
-            nxt = self._take(self._imu_sub)
-            if nxt is None:
+            got = take_waiting_with_info(self._imu_sub)
+            if got is None:
                 break
-            datas.append(nxt)
+            datas.append(got[0])
+            self._imu_loss.seen(got[1])
         self._process_imu(datas, self._decode_temperatures(temps) if temps else [], gps)
 
     def _process_imu(self, datas: list[bytes], temps: list[tuple[int, float]],
@@ -298,6 +302,14 @@ class StrapdownNode(Node):
             level = WARN
             message += "; no imu/temperature: temperature compensation off"
         st["temperature_stream"] = temp_ok
+        self._imu_loss.refresh(self._imu_sub)
+        st["imu_input_lost"] = self._imu_loss.total
+        st["imu_lost_events"], st["imu_sequence_gaps"] = (self._imu_loss.lost_events,
+                                                          self._imu_loss.gaps)
+        if self._imu_loss.total:
+            level = WARN
+            message += (f"; {self._imu_loss.total} imu/data_raw samples lost before the node "
+                        "(queue_depth too small for a stall?)")
         self.diag.publish(level, message, st, name="strapdown_node: navigation")
 
     # ------------------------------------------------------------------ services

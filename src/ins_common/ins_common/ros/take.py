@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["take_waiting", "take_waiting_with_info"]
+__all__ = ["InputLoss", "take_waiting", "take_waiting_with_info"]
 
 
 def take_waiting(sub: Any) -> Any | None:
@@ -27,3 +27,48 @@ def take_waiting_with_info(sub: Any) -> tuple[Any, dict[str, Any]] | None:
     with sub.handle:
         got = sub.handle.take_message(sub.msg_type, sub.raw)
     return None if got is None else (got[0], got[1])
+
+
+class InputLoss:
+    """Messages lost on their way into a subscription, counted (the node's input accounting).
+
+    Two sources, as ``ins record`` counts them: DDS message-lost events
+    (``event_callbacks()``, for ``create_subscription(..., event_callbacks=...)``) and gaps in
+    the publisher's sequence numbers (``seen(info)`` with each message's info) — a KEEP_LAST
+    queue that overflowed while the node was stalled drops the oldest samples silently, and
+    only the sequence numbers show it. Sequence numbers are per publisher, so gaps count only
+    while the subscription has one publisher (``refresh(sub)``, e.g. from the diagnostics timer).
+    """
+
+    def __init__(self) -> None:
+        self.lost_events = 0
+        self.gaps = 0
+        self.single_publisher = True
+        self._last: int | None = None
+
+    @property
+    def total(self) -> int:
+        """A sample the writer dropped before this reader had it is both a lost event and a
+        sequence gap: counted once."""
+        return max(self.lost_events, self.gaps)
+
+    def event_callbacks(self) -> Any:
+        from rclpy.event_handler import SubscriptionEventCallbacks
+
+        def on_lost(info: Any) -> None:
+            self.lost_events += int(info.total_count_change)
+
+        return SubscriptionEventCallbacks(message_lost=on_lost)
+
+    def seen(self, info: Any) -> None:
+        seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
+        if seq is None or not self.single_publisher:
+            return
+        if self._last is not None and seq > self._last + 1:
+            self.gaps += seq - self._last - 1
+        self._last = seq  # a smaller one: a restarted publisher
+
+    def refresh(self, sub: Any) -> None:
+        single = sub.get_publisher_count() == 1
+        if single != self.single_publisher:
+            self.single_publisher, self._last = single, None
