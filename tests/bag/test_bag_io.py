@@ -243,14 +243,17 @@ def test_unwritable_paths_give_one_line_errors(tmp_path: Path) -> None:
 
 
 def test_read_only_directory(tmp_path: Path) -> None:
+    """A directory the user cannot write: chmod 0o500 for a normal user; as root (which
+    ignores permission bits, as in CI) sysfs, where no one can create a file."""
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o500)
     try:
-        if os.access(ro, os.W_OK):
-            pytest.skip("running as root: permissions are not enforced")
-        with pytest.raises(BagWriteError, match="cannot create"):
-            BagWriter(ro / "x.mcap")
+        target = ro if not os.access(ro, os.W_OK) else Path("/sys/kernel")
+        assert target.is_dir() and not (target / "x.mcap").exists()
+        with pytest.raises(BagWriteError, match=r"cannot create .*Permission denied"):
+            BagWriter(target / "x.mcap")
+        assert not (target / "x.mcap").exists()
     finally:
         ro.chmod(0o700)
 
