@@ -24,15 +24,13 @@ def test_daq_and_strapdown_processes(procs: ProcessManager, ros: RosHarness) -> 
     from ins_common.ros.qos import reliable
 
     node = ros.node("e2e_observer")
-    imu_wall: list[float] = []
     imu_raw: list[bytes] = []
     temps: list[Temperature] = []
     odoms: list[Odometry] = []
 
     def on_imu(data: bytes) -> None:
-        # Raw bytes: this process only counts and keeps them while it measures the rate, so
-        # its own deserialisation load does not bias the measurement.
-        imu_wall.append(time.monotonic())
+        # Raw bytes: this process only keeps them while it observes, so its own
+        # deserialisation load does not slow the observation down.
         imu_raw.append(data)
 
     node.create_subscription(Imu, "imu/data_raw", on_imu, reliable(1000), raw=True)
@@ -45,13 +43,11 @@ def test_daq_and_strapdown_processes(procs: ProcessManager, ros: RosHarness) -> 
         "--ros-args", "-p", "init_duration_s:=3.0"])
 
     assert ros.spin_until(lambda: len(imu_raw) > 300, 30.0), daq.output()[-2000:]
-    # Measure the rate over a 10 s wall-clock window once the stream runs.
+    # Observe 10 s of the stream (the navigation initialises meanwhile). The rate over wall-clock
+    # time is a benchmark's figure (bench: daq_node_2khz_60s), not asserted here; that no sample
+    # is lost or late on the sample clock is (the stamps below).
     t_start = time.monotonic()
-    n_start = len(imu_raw)
     ros.spin_until(lambda: time.monotonic() - t_start > 10.0, 15.0)
-    window = [t for t in imu_wall[n_start:] if t - t_start <= 10.0]
-    measured = len(window) / 10.0
-    assert abs(measured - RATE_HZ) <= 0.01 * RATE_HZ, f"IMU rate {measured:.1f} Hz"
     imu_msgs = [deserialize_message(d, Imu) for d in imu_raw]
     node.create_subscription(Odometry, "ins/odom", odoms.append, reliable(1000))
 
@@ -79,8 +75,16 @@ def test_daq_and_strapdown_processes(procs: ProcessManager, ros: RosHarness) -> 
     assert any(v != 0.0 for v in o.pose.covariance)
     assert any(v != 0.0 for v in o.twist.covariance)
     p = o.pose.pose.position
-    # At rest the solution stays bounded (paper Table 5: about 8 m after 30 s, regulated).
-    assert math.hypot(p.x, p.y) < 50.0 and abs(p.z) < 50.0
+    v = o.twist.twist.linear
+    nav_s = (o.header.stamp.sec + 1e-9 * o.header.stamp.nanosec) - stamps[0] - 3.0
+    assert nav_s >= 5.0, f"only {nav_s:.1f} s of navigation observed"
+    # At rest with the shipped defaults the zero-velocity updates hold the velocity to about
+    # zupt_sigma_m_s (0.02 m/s): 3 sigma for the speed, and at most that 1-sigma velocity for
+    # the whole run for the position (0.02 m/s x 10 s = 0.2 m). Offline the same core keeps a
+    # resting board within 1 m over 300 s (tests/nav/test_aiding.py); seen here: a few mm.
+    # (Without aiding the paper's Table 5 gives about 8 m after 30 s, regulated.)
+    assert math.sqrt(v.x**2 + v.y**2 + v.z**2) < 0.06, (v.x, v.y, v.z)
+    assert math.sqrt(p.x**2 + p.y**2 + p.z**2) < 0.02 * max(nav_s, 10.0), (p.x, p.y, p.z)
     q = o.pose.pose.orientation
     assert math.isclose(q.w**2 + q.x**2 + q.y**2 + q.z**2, 1.0, rel_tol=1e-6)
     assert daq.running() and nav.running()
