@@ -56,27 +56,21 @@ def test_grouped_file_order_is_not_log_time_order(corpus: dict[str, Foreign]) ->
     assert set(file_order[:first_temp]) == {IMU} and set(file_order[first_temp:]) == {TEMP}
 
 
-def test_grouped_merge_holds_only_overlapping_chunks(corpus: dict[str, Foreign],
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+def test_grouped_merge_holds_only_overlapping_chunks(corpus: dict[str, Foreign]) -> None:
     """Bounded memory: a chunk is read when the merge reaches its start, so at any message
     only the chunks spanning its time (one per topic, two at a boundary) have been read and
     not finished — never the whole bag."""
-    opened: list[Any] = []
     with BagReader(corpus["grouped_by_topic"].path) as r:
-        orig = r._chunk_selection
-
-        def tracked(chunk: Any, *a: Any, **k: Any) -> Any:
-            opened.append(chunk)
-            return orig(chunk, *a, **k)
-
-        monkeypatch.setattr(r, "_chunk_selection", tracked)
+        by_start = sorted(r.chunks, key=lambda c: c.start_ns)
         peak = 0
         for m in r.messages():
             t = m.log_time_ns
+            opened = by_start[:r.chunks_read]
             peak = max(peak, sum(1 for c in opened if c.end_ns >= t))
             assert all(c.start_ns <= t for c in opened[:-1])
         n_chunks = len(r.chunks)
-    assert len(opened) == n_chunks > 10
+        n_read = r.chunks_read
+    assert n_read == n_chunks > 10
     assert peak <= 4
 
 

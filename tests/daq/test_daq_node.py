@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
 import time
 from typing import Any
 
@@ -139,10 +140,11 @@ def test_a_source_failure_in_the_publisher_thread_stops_the_node(
         return src
 
     monkeypatch.setattr(daq_node, "make_source", failing)
-    node = ros.add(_node(ros, rate_hz=300.0))
+    ros.add(_node(ros, rate_hz=300.0))
     with pytest.raises(SourceUnavailableError, match="went away"):
         ros.spin_until(lambda: False, 10.0)
-    assert not node._pacer.is_alive()
+    # the node's pacing thread has ended (seen from outside: the process's threads)
+    assert not any(t.name == "daq_pacer" and t.is_alive() for t in threading.enumerate())
 
 
 def _ns(msg: Any) -> int:

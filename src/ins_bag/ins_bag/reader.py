@@ -167,6 +167,7 @@ class BagReader:
         self._stat_counts: dict[int, int] | None = None
         self._stat_range: tuple[int, int] | None = None
         self.readable_end = 0
+        self._chunks_read = 0
         try:
             self._open()
         except BaseException:
@@ -202,6 +203,12 @@ class BagReader:
         for cid, c in self.channels.items():
             out[c.topic] = out.get(c.topic, 0) + counts.get(cid, 0)
         return out
+
+    @property
+    def chunks_read(self) -> int:
+        """How many chunks :meth:`messages` has read so far (each is read when the iteration
+        reaches it, in order of its start time, and released once its messages are out)."""
+        return self._chunks_read
 
     @property
     def message_count(self) -> int:
@@ -301,6 +308,7 @@ class BagReader:
     def _chunk_selection(self, chunk: ChunkInfo, sel: _Selector, lo: int, hi: int,
                          sort: bool = True) -> list[BagMessage]:
         """The selected messages of one chunk (in log-time order with ``sort``)."""
+        self._chunks_read += 1
         records = self._read_chunk(chunk, strict=self.indexed)
         if records is None:
             return []
