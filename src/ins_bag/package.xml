@@ -10,10 +10,12 @@
   <buildtool_depend>ament_python</buildtool_depend>
   <exec_depend>ins_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- pip only (no rosdep key; README, full-ROS section): mcap, lz4, zstandard -->
 
   <test_depend>python3-pytest</test_depend>
 

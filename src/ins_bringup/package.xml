@@ -14,9 +14,15 @@
   <exec_depend>ins_gps_bridge</exec_depend>
   <exec_depend>ins_nav_core</exec_depend>
   <exec_depend>ins_bag</exec_depend>
+  <exec_depend>ins_calib</exec_depend>
   <exec_depend>ins_cockpit</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- pip only (no rosdep key; README, full-ROS section): mcap, mcap-ros2-support -->
 
   <test_depend>python3-pytest</test_depend>
 

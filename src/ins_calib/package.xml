@@ -13,11 +13,13 @@
   <exec_depend>ins_daq_driver</exec_depend>
   <exec_depend>ins_nav_core</exec_depend>
   <exec_depend>ins_sim</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-allantools-pip</exec_depend>
+  <!-- pip only (no rosdep key; README, full-ROS section): allantools -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -18,10 +18,10 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-aiohttp</exec_depend>
-  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <!-- pip only (no rosdep key; README, full-ROS section): foxglove-sdk -->
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-playwright-pip</test_depend>
+  <!-- pip only (no rosdep key; README, full-ROS section): playwright (browser tests) -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -17,8 +17,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-nidaqmx-pip</exec_depend>
+  <!-- pip only (no rosdep key; README, full-ROS section): nidaqmx (the NI-DAQmx backend only) -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -10,15 +10,18 @@
   <buildtool_depend>ament_python</buildtool_depend>
   <exec_depend>ins_common</exec_depend>
   <exec_depend>ins_sim</exec_depend>
+  <exec_depend>ins_bag</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- pip only (no rosdep key; README, full-ROS section): numba (python3-numba resolves on Debian only, not on Ubuntu noble) -->
 
   <test_depend>python3-pytest</test_depend>
 
