@@ -45,7 +45,7 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     diags: list[DiagnosticStatus] = []
     node.create_subscription(
         DiagnosticArray, "/diagnostics",
-        lambda m: diags.extend(st for st in m.status if st.name == "ins_recorder"),
+        lambda m: diags.extend(st for st in m.status if st.name == "ins_recorder: recording"),
         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     pub = node.create_publisher(Imu, "/acc/imu",
                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))

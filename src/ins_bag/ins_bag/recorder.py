@@ -276,7 +276,8 @@ class RecorderNode(Node):
         if opts.diagnostics_period_s > 0:
             from ins_common.ros.diagnostics import DiagnosticsPublisher
 
-            self._diag = DiagnosticsPublisher(self, hardware_id=f"bag:{writer.path.name}")
+            self._diag = DiagnosticsPublisher(self, hardware_id=f"bag:{writer.path.name}",
+                                              part="recording")
             self.create_timer(opts.diagnostics_period_s, self._publish_diagnostics)
 
     @property

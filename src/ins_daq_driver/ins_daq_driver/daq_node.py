@@ -179,7 +179,8 @@ class DaqNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub_cal = self.create_publisher(String, "imu/board_calibration", latched)
         self.pub_cal.publish(String(data=self.board.source_text))
-        self.diag = DiagnosticsPublisher(self, hardware_id=f"{v['backend']}:{self.board.board_id}")
+        self.diag = DiagnosticsPublisher(self, hardware_id=f"{v['backend']}:{self.board.board_id}",
+                                         part="acquisition")
 
         # Constant fields (frame, covariances) are in the encoders' templates.
         self._enc_imu = imu_encoder(v["frame_id"], v["linear_acceleration_stddev"] ** 2,

@@ -116,7 +116,7 @@ class GpsNode(Node):
         self._fix_pub = self.create_publisher(NavSatFix, "gps/fix", qos)
         self._vel_pub = self.create_publisher(TwistWithCovarianceStamped, "gps/vel", qos)
         self._time_pub = self.create_publisher(TimeReference, "gps/time_reference", qos)
-        self._diag = DiagnosticsPublisher(self, hardware_id=f"nmea:{p['port']}")
+        self._diag = DiagnosticsPublisher(self, hardware_id=f"gps:{p['port']}", part="receiver")
         self._last_fix: GpsFix | None = None
         self._last_fix_ns: int | None = None  # receive time of the last epoch with a fix
         self._last_data_ns = self._now_ns()

@@ -151,7 +151,7 @@ class StrapdownNode(Node):
         self.create_service(SetBool, "ins/set_righting", self._srv_set_righting,
                             callback_group=service_group)
         self.create_service(Trigger, "ins/reset", self._srv_reset, callback_group=service_group)
-        self.diag = DiagnosticsPublisher(self, "strapdown")
+        self.diag = DiagnosticsPublisher(self, f"strapdown:{fr.imu}", part="navigation")
         self.create_timer(float(p["diagnostics_period_s"]), self._publish_diagnostics,
                           callback_group=data_group)
         wait = float(p["temperature_sync_wait_s"])
@@ -310,7 +310,7 @@ class StrapdownNode(Node):
             level = WARN
             message += (f"; {self._imu_loss.total} imu/data_raw samples lost before the node "
                         "(queue_depth too small for a stall?)")
-        self.diag.publish(level, message, st, name="strapdown_node: navigation")
+        self.diag.publish(level, message, st)
 
     # ------------------------------------------------------------------ services
     async def _sleep(self, seconds: float) -> None:
