@@ -311,7 +311,10 @@ def _soak() -> Iterator[object]:
         procs: dict[str, subprocess.Popen[bytes]] = {}
         procs["recorder"] = _popen([_ins(), "record", "-o", str(bag), *record_type_args()],
                                    tmp / "recorder.log")
-        time.sleep(3.0)
+        end = time.monotonic() + 60.0  # until it is subscribed (its first line)
+        while time.monotonic() < end and "recording to" not in (tmp / "recorder.log").read_text(
+                errors="replace"):
+            time.sleep(0.05)
         procs["daq_node"] = _popen(
             [str(lib / "ins_daq_driver/lib/ins_daq_driver/daq_node"), "--ros-args",
              "-p", "rate_hz:=2000.0", "-p", "sim_truth_rate_hz:=100.0"], tmp / "daq.log")
@@ -350,6 +353,7 @@ def _soak() -> Iterator[object]:
                 if topic == "/imu/data_raw":
                     stamps = st
         lost_meta = int(meta.get("messages_lost", -1))
+        nav_lost = _strapdown_input_lost(bag)
         missing = gaps["/imu/data_raw"]
         span_s = (stamps[-1] - stamps[0]) / 1e9 if len(stamps) else 0.0
         print(f"[bench]   soak {seconds:.0f} s: {len(stamps)} imu/data_raw samples over "
@@ -358,6 +362,8 @@ def _soak() -> Iterator[object]:
                      missing, "samples", None, "", "0")
         yield Figure("messages lost, reported by the recorder (all topics)", lost_meta,
                      "messages", None, "", "0")
+        yield Figure("imu/data_raw samples lost before strapdown_node (its /diagnostics)",
+                     nav_lost, "samples", None, "", "0")
         for topic, n in gaps.items():
             rep = int(meta.get(f"sequence_gaps:{topic}", 0)) + int(meta.get(f"lost_dds:{topic}",
                                                                             0))
@@ -368,7 +374,9 @@ def _soak() -> Iterator[object]:
             if name == "busy" or len(rows) < 2:
                 continue
             growth = (rows[-1][1] - rows[1][1]) / 1024 if len(rows) > 2 else 0.0
-            after = [r for r in rows if r[0] >= 60.0]
+            # the warm point: 60 s (imports done on first use, DDS queues at their peak size,
+            # numba loaded); what comes after is growth over the run
+            after = [r for r in rows if r[0] >= WARM_S]
             growth60 = (after[-1][1] - after[0][1]) / 1024 if len(after) > 2 else None
             cpu = (rows[-1][2] - rows[0][2]) / max(1e-9, rows[-1][0] - rows[0][0]) * 100
             print(f"[bench]   {name}: RSS " + " ".join(f"{r[1] // 1024}" for r in rows)
@@ -376,9 +384,30 @@ def _soak() -> Iterator[object]:
             yield Figure(f"{name} RSS growth (10 s .. end)", round(growth, 2), "MB", None, "",
                          "< 5")
             if growth60 is not None:
-                yield Figure(f"{name} RSS growth (60 s .. end)", round(growth60, 2), "MB", None,
-                             "", "< 5")
+                yield Figure(f"{name} RSS growth ({WARM_S:.0f} s .. end)", round(growth60, 2),
+                             "MB", None, "", "< 5")
             yield Figure(f"{name} CPU", round(cpu, 1), "%", None, "", "-")
+
+
+#: The soak's warm point for RSS growth, s after the start.
+WARM_S = 60.0
+
+
+def _strapdown_input_lost(bag: Path) -> int:
+    """The last ``imu_input_lost`` strapdown_node published on /diagnostics (-1: none)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from ins_bag.reader import BagReader
+
+    lost = -1
+    with BagReader(bag) as r:
+        for m in r.messages(["/diagnostics"]):
+            for st in deserialize_message(m.data, DiagnosticArray).status:
+                for kv in st.values:
+                    if kv.key == "imu_input_lost" and st.name.startswith("strapdown_node"):
+                        lost = int(kv.value)
+    return lost
 
 
 def _stop_time() -> Iterator[object]:
