@@ -1,8 +1,8 @@
 """Events inside the compiled navigation loop (``NavCore.add_imu_block`` → ``step.navigate_block``,
 the path ``strapdown_node`` and ``ins replay`` run): a gap, a duplicate stamp and a non-finite
-value on each of the six channels, placed at every offset inside blocks of 1, 6 and 30
-samples, with and without a temperature topic; and the temperature-timeout fallback of a
-non-zero compensation crossing at every offset.
+or implausible value on each of the six channels, placed at every offset inside blocks of 1, 6
+and 30 samples, with and without a temperature topic; and the temperature-timeout fallback of
+a non-zero compensation crossing at every offset.
 
 Two kinds of expectation: blocks of N give the solution of blocks of 1 (to 1e-12), and the
 behaviour itself — a 2 s gap is not integrated (the sample gives no solution, a reset is
@@ -26,10 +26,10 @@ from ins_nav_core.core import NavCore, NavPhase
 
 BLOCKS = (1, 6, 30)
 RATE_HZ = 300.0
-INIT_S = 1.0  # init_duration_s of these tests (a short window keeps the many runs quick)
+INIT_S = 0.5  # init_duration_s of these tests (a short window keeps the many runs quick)
 N_INIT = round(INIT_S * RATE_HZ)
 BASE = N_INIT + 61  # first event sample: navigating for 60 samples already
-N = BASE + 150
+N = BASE + 90
 TEMP_EVERY = 30
 TEMP_PHASE = 13  # temperature stamps at i % 30 == 13: never on a block boundary of 6 or 30
 CHANNELS = ("accel_x", "accel_y", "accel_z", "rate_x", "rate_y", "rate_z")
@@ -38,8 +38,8 @@ SAME = 1e-12
 
 @cache
 def _data() -> ImuData:
-    """The simulated board: at rest for 1.5 s (the initialisation), then gyrating."""
-    return sim_board_imu("gyrating", N / RATE_HZ, seed=11, rest_s=1.5)
+    """The simulated board: at rest for 0.7 s (the initialisation), then gyrating."""
+    return sim_board_imu("gyrating", N / RATE_HZ, seed=11, rest_s=0.7)
 
 
 def _offsets(block: int) -> list[int]:
@@ -152,16 +152,22 @@ def test_a_duplicate_stamp_is_refused_at_any_offset(block: int, with_temp: bool)
         _same_as_blocks_of_one(t_ns, imu, block, with_temp, valid, out)
 
 
-@pytest.mark.parametrize("with_temp", [False, True], ids=["no_temperature", "temperature"])
+@pytest.mark.parametrize(("bad", "with_temp"), [("nan", False), ("nan", True),
+                                                ("implausible", False)])
 @pytest.mark.parametrize("block", BLOCKS)
 @pytest.mark.parametrize("channel", range(6), ids=CHANNELS)
-def test_one_nan_is_refused_on_every_channel_at_any_offset(channel: int, block: int,
-                                                           with_temp: bool) -> None:
+def test_one_bad_value_is_refused_on_every_channel_at_any_offset(
+        channel: int, block: int, bad: str, with_temp: bool) -> None:
+    """A NaN, or a reading beyond plausible_accel_m_s2 / plausible_rate_rad_s (150 m/s², 15
+    rad/s against the defaults 100 and 10), on one channel of one sample."""
+    value = np.nan if bad == "nan" else (150.0 if channel < 3 else 15.0)
     for k in _offsets(block):
         t_ns, imu = _imu()
-        imu[k, channel] = np.nan
+        imu[k, channel] = value
         core, valid, out = _run(t_ns, imu, block, with_temp)
-        assert core.counters.rejected_nonfinite == 1, k
+        c = core.counters
+        assert (c.rejected_nonfinite, c.rejected_implausible) == (
+            (1, 0) if bad == "nan" else (0, 1)), k
         assert not valid[k] and valid[k - 50:k].all() and valid[k + 1:].all(), k
         assert np.isfinite(out[valid]).all(), k  # one bad sample does not poison the solution
         _same_without(k, t_ns, imu, with_temp, valid, out)
@@ -196,7 +202,7 @@ def _timeout_case(block: int, stop: int) -> None:
                       temperature_timeout_s=TIMEOUT_S)
     core = NavCore(cfg, _linear_model(PER_C))
     t_s = t_ns * 1e-9
-    temps = [(int(t_ns[i]), 25.0 + 0.9 * max(0.0, t_s[i] - 1.2)) for i in range(stop + 1)]
+    temps = [(int(t_ns[i]), 25.0 + 0.9 * max(0.0, t_s[i] - 0.6)) for i in range(stop + 1)]
     valid, out = _feed(core, t_ns, imu, block, temps)
     assert valid[N_INIT + 1:].all() and core.compensating
     assert core.last_init is not None and core.last_init.temperature_ref_c == 25.0
