@@ -4,13 +4,34 @@ from __future__ import annotations
 
 import os
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ManagedProcess", "ProcessManager", "RosHarness", "repo_root", "workspace_env"]
+__all__ = ["ManagedProcess", "ProcessManager", "RosHarness", "repo_root",
+           "with_default_signals", "workspace_env"]
+
+
+#: Runs in the child before the program (``python -S``: no site, a few ms): SIGINT, SIGTERM and
+#: SIGHUP at their default dispositions and no signal blocked, whatever this process has — a
+#: test run started by a script in the background has SIGINT ignored, and a child inherits an
+#: ignored signal through exec. (The ``background`` mode of tests/reliability starts programs
+#: the other way on purpose, through ``bash -c 'CMD &'``.)
+_DEFAULT_SIGNALS = (
+    "import os, signal, sys\n"
+    "for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):\n"
+    "    signal.signal(s, signal.SIG_DFL)\n"
+    "signal.pthread_sigmask(signal.SIG_SETMASK, [])\n"
+    "os.execvp(sys.argv[1], sys.argv[1:])\n"
+)
+
+
+def with_default_signals(cmd: Sequence[str]) -> list[str]:
+    """``cmd`` started with the stop signals at their default dispositions (see above)."""
+    return [sys.executable, "-S", "-c", _DEFAULT_SIGNALS, *cmd]
 
 
 def repo_root() -> Path:
@@ -53,7 +74,10 @@ class ManagedProcess:
 
 
 class ProcessManager:
-    """Starts executables of the built workspace and guarantees they are stopped and reaped."""
+    """Starts executables of the built workspace and guarantees they are stopped and reaped.
+
+    Children start in their own session with SIGINT, SIGTERM and SIGHUP at their default
+    dispositions (:func:`with_default_signals`), as from an interactive shell."""
 
     def __init__(self, install: Path, log_dir: Path) -> None:
         self.install = install
@@ -84,7 +108,7 @@ class ProcessManager:
         log_path = self.log_dir / f"{name}-{len(self._procs)}.log"
         log = log_path.open("wb")
         popen = subprocess.Popen(
-            list(cmd),
+            with_default_signals(cmd),
             stdout=log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,

@@ -76,6 +76,22 @@ def test_a_script_starts_background_jobs_with_sigint_ignored(tmp_path: Path) -> 
     assert int(out.split()[1], 16) & (1 << (signal.SIGINT - 1))
 
 
+def test_the_harness_starts_children_with_default_dispositions(procs: ProcessManager) -> None:
+    """Even when this test run has SIGINT ignored (started by a script in the background),
+    ``procs`` children start with it at its default; the ``background`` cases below start
+    programs with SIGINT ignored on purpose."""
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        p = procs.start_cmd(["grep", "-E", "^Sig(Ign|Blk):", "/proc/self/status"], name="status")
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert p.popen.wait(timeout=30) == 0
+    masks = {ln.split(":")[0]: int(ln.split()[1], 16) for ln in p.output().splitlines()}
+    for sig in SIGNALS:
+        assert not masks["SigIgn"] & (1 << (sig - 1)), masks
+        assert not masks["SigBlk"] & (1 << (sig - 1)), masks
+
+
 @pytest.mark.integration
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("case", CASES, ids=_ids)
