@@ -51,7 +51,9 @@ def wait_js(page: Any, expr: str, timeout_s: float = 20.0) -> Any:
             return value
         page.wait_for_timeout(50)
     seen = page.evaluate("JSON.stringify(window.cockpit && {shown: window.cockpit.shown, "
-                         "frames: window.cockpit.frames, connected: window.cockpit.connected})")
+                         "errors: window.cockpit.errors.slice(0, 3), "
+                         "nav: window.cockpit.model.nav, frames: window.cockpit.frames, "
+                         "connected: window.cockpit.connected})")
     raise AssertionError(f"not true within {timeout_s} s: {expr} (last {value!r}; {seen})")
 
 

@@ -57,6 +57,9 @@ def test_page_shows_the_graph_and_calls_the_services(
     assert set(state) >= CONTRACT_KEYS
     assert state["bank_deg"] == pytest.approx(20.0) and state["heading_deg"] == pytest.approx(30.0)
     assert state["gps"]["satellites"] == 8 and state["nav_state"] == "navigating"
+    # the cockpit reports itself on /diagnostics too (and so lists itself)
+    wait_js(page, "window.cockpit.model.diagnostics.some(d => d.name.startsWith('cockpit') && "
+                  "Number(d.values.clients) >= 1)")
     # a diagnostic message with markup shows as text and runs nothing
     wait_js(page, "document.querySelector('#diag-body .diag-message') !== null")
     messages = page.eval_on_selector_all("#diag-body .diag-message", "els => els.map(e => "

@@ -58,3 +58,4 @@ def test_allow_remote_prints_the_token_every_request_needs(procs: ProcessManager
     with urllib.request.urlopen(req, timeout=10) as r:
         assert r.status == 200
     assert procs.stop(proc) == 0
+    assert re.search(r"served \d+ updates over 0 connection\(s\); 0 service call", proc.output())

@@ -73,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
                 min_interval_s=p["service_min_interval_s"]))
             server.start()
             node.on_tick = server.tick
+            node.web_status = server.status
             executor.add_node(node)
             print(f"ins cockpit: {server.url}  ({p['update_rate_hz']:g} Hz; Ctrl-C stops)",
                   flush=True)
@@ -86,6 +87,11 @@ def run(args: argparse.Namespace) -> int:
                 server.stop()
             node.close()
             node.destroy_node()
+        if server is not None:
+            st = server.status()
+            print(f"ins cockpit: served {st['frames_sent']} updates over {st['connections']} "
+                  f"connection(s); {st['service_calls']} service call(s), "
+                  f"{st['service_calls_refused']} refused by the rate limit", flush=True)
     return 0
 
 

@@ -34,6 +34,7 @@ from ins_cockpit.server import SERVICES
 from ins_cockpit.state import CockpitState, Diagnostic
 from ins_common.config import config_path
 from ins_common.params import Param
+from ins_common.ros.diagnostics import OK, DiagnosticsPublisher
 from ins_common.ros.params import declare_parameters
 from ins_common.ros.qos import best_effort, latched
 from ins_common.ros.take import take_waiting
@@ -93,6 +94,10 @@ class CockpitNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.ticks = 0
         self.create_timer(1.0 / p["update_rate_hz"], self._tick, clock=self._steady)
+        #: extra values for /diagnostics from the web side (clients, frames, refused calls)
+        self.web_status: Callable[[], dict[str, object]] = dict
+        self._diag = DiagnosticsPublisher(self, "cockpit")
+        self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
 
     # ------------------------------------------------------------------ topics
     def _drain(self, topic: str) -> list[bytes]:
@@ -147,6 +152,13 @@ class CockpitNode(Node):
             st.set_temperature(m.temperature, n)
         if got := self._latest("ins/fix"):
             st.set_fused_fix(got[0].altitude)
+
+    def _publish_diagnostics(self) -> None:
+        values: dict[str, object] = {"ticks": self.ticks,
+                                     **{f"received_{k}": v for k, v in
+                                        self.state.counters.items()},
+                                     **self.web_status()}
+        self._diag.publish(OK, "serving", values)
 
     # ------------------------------------------------------------------ services
     def call(self, key: str, data: bool | None) -> concurrent.futures.Future[tuple[bool, str]]:

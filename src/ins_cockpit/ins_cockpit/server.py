@@ -136,6 +136,8 @@ class CockpitServer:
         self._wake: asyncio.Event | None = None
         self._error: BaseException | None = None
         self.frames_sent = 0
+        self.connections = 0
+        self.service_calls = 0
         self.port = opts.port
 
     # ------------------------------------------------------------------ lifecycle
@@ -216,6 +218,13 @@ class CockpitServer:
     def clients(self) -> int:
         return len(self._clients)
 
+    def status(self) -> dict[str, object]:
+        """Figures for /diagnostics and the final line."""
+        return {"url": self.url.split("?")[0], "clients": len(self._clients),
+                "frames_sent": self.frames_sent, "connections": self.connections,
+                "service_calls": self.service_calls,
+                "service_calls_refused": self._limit.refused}
+
     # ------------------------------------------------------------------ security
     def _authorised(self, request: web.Request) -> bool:
         if self.token is None:
@@ -291,6 +300,7 @@ class CockpitServer:
             return web.json_response({"service": SERVICES[key], "success": False,
                                       "message": why}, status=429)
         t0 = time.monotonic()
+        self.service_calls += 1
         try:
             fut = self._call(key, data)
             ok, message = await asyncio.wait_for(asyncio.wrap_future(fut),
@@ -311,6 +321,7 @@ class CockpitServer:
         first["hello"] = {"rate_hz": None, "server_time": time.time()}
         await ws.send_str(_dumps(first))
         self._clients[ws] = sent
+        self.connections += 1
         try:
             async for msg in ws:  # the page sends nothing that matters; keep reading
                 if msg.type in (WSMsgType.ERROR, WSMsgType.CLOSE):

@@ -91,6 +91,7 @@
       cockpit.latency_ms = Date.now() - model.nav.stamp * 1000;
     }
     dirty.values = true;
+    if (frame.nav) renderInstruments();  // also when animation frames are throttled
   }
 
   let ws = null, retryMs = 500;
