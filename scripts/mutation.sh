@@ -93,6 +93,15 @@ copy_tree() {  # the committed tree (HEAD), mutated there only: uncommitted edit
     git archive --format=tar HEAD | tar -x -C "$tree"
 }
 
+stop_leftovers() {  # a test run cut off by --until: end what still runs in the copy, by PID
+    local d pid
+    for d in /proc/[0-9]*; do
+        pid="${d#/proc/}"
+        [ "$pid" != "$$" ] && [ "$(readlink "$d/cwd" 2>/dev/null)" = "$tree" ] \
+            && kill -TERM "$pid" 2>/dev/null || true
+    done
+}
+
 # Helper run with the tool's python: sample/filter the session, print the summary.
 helper() {
     "$crpy" - "$@" <<'PY'
@@ -165,8 +174,11 @@ for name in "${targets[@]}"; do
     test_cmd="python -m pytest -x -q -p no:cacheprovider -m 'not integration' $tests"
     if [ -z "$timeout" ]; then  # the unmutated run: must pass, and sets the timeout
         t0=$(date +%s)
-        (cd "$tree" && eval "nice -n 15 $test_cmd" >"$out_dir/$name.baseline.log" 2>&1) \
-            || { echo "[mutation] $name: the tests fail unmutated ($out_dir/$name.baseline.log)"; status=1; continue; }
+        cap=""
+        [ "$deadline" -gt 0 ] && cap="timeout $(( deadline - t0 ))"
+        (cd "$tree" && eval "$cap nice -n 15 $test_cmd" >"$out_dir/$name.baseline.log" 2>&1) \
+            || { echo "[mutation] $name: the unmutated tests failed or ran past --until ($out_dir/$name.baseline.log)"
+                 stop_leftovers; status=1; continue; }
         t_run=$(( $(date +%s) - t0 ))
         t_out=$(( 4 * t_run > 60 ? 4 * t_run : 60 ))
     else
@@ -192,7 +204,7 @@ EOF
     echo "[mutation] $name: running ($tests; timeout ${t_out} s per mutant)"
     if [ -n "$left" ]; then
         (cd "$tree" && timeout --signal=INT "$left" nice -n 15 "$tool_venv/bin/cosmic-ray" exec "$cfg" "$db" >/dev/null 2>&1) \
-            || echo "[mutation] $name: stopped at --until $until"
+            || { echo "[mutation] $name: stopped at --until $until"; stop_leftovers; }
     else
         (cd "$tree" && nice -n 15 "$tool_venv/bin/cosmic-ray" exec "$cfg" "$db" >/dev/null 2>&1)
     fi
