@@ -1,0 +1,40 @@
+"""Field cases the mutation run of ``ins_gps_bridge.nmea_fields`` found untested
+(docs/mutation.md): an empty position is 'no position' (not a placeholder, not an error), a
+coordinate without its hemisphere is an error (never a position of unknown sign), and the
+system ID of the tolerated GSA variants."""
+
+from __future__ import annotations
+
+import pytest
+
+from ins_gps_bridge.nmea_fields import FieldError, parse_fields
+
+
+def _fields(body: str) -> list[str]:
+    return body.split(",")[1:]  # without the talker + sentence type
+
+
+def test_an_empty_position_is_no_position_not_a_placeholder() -> None:
+    gga = parse_fields("GGA", _fields("GPGGA,123519.00,,,,,0,00,,,M,,M,,"))
+    assert gga.lat_deg is None and gga.lon_deg is None  # type: ignore[union-attr]
+    assert gga.placeholder is False  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize("ll", ["4807.038,,01131.000,E", "4807.038,N,01131.000,",
+                                ",N,01131.000,E", "4807.038,N,,E"])
+def test_a_coordinate_without_its_hemisphere_or_value_is_an_error(ll: str) -> None:
+    with pytest.raises(FieldError, match="incomplete or has a wrong hemisphere"):
+        parse_fields("GGA", _fields(f"GPGGA,123519.00,{ll},1,08,0.9,545.4,M,46.9,M,,"))
+
+
+@pytest.mark.parametrize(("body", "system_id"), [
+    ("GNGSA,A,3,02,05,,,,,,,,,,,1.7,0.9,1.4,1,X", 1),  # a field of its own after the ID
+    ("GNGSA,A,3,02,05,,,,,,,,,,,1.7,0.9,1.4,4,X", 4),
+    ("GPGSA,A,3,02,05,12,15,20,25,29,31,33,35,37,39,41,43,1.7,0.9,1.4", None),  # 14 slots
+    ("GNGSA,A,3,02,05,12,15,20,25,29,31,33,35,37,39,41,43,1.7,0.9,1.4,3", 3),
+])
+def test_gsa_variants_keep_their_system_id(body: str, system_id: int | None) -> None:
+    gsa = parse_fields("GSA", _fields(body))
+    assert gsa.variant is True  # type: ignore[union-attr]
+    assert (gsa.pdop, gsa.hdop, gsa.vdop) == (1.7, 0.9, 1.4)  # type: ignore[union-attr]
+    assert gsa.system_id == system_id  # type: ignore[union-attr]
