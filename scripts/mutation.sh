@@ -105,17 +105,36 @@ stop_leftovers() {  # a test run cut off by --until: end what still runs in the 
 # Helper run with the tool's python: sample/filter the session, print the summary.
 helper() {
     "$crpy" - "$@" <<'PY'
-import random, sys
+import random, re, sys
 from cosmic_ray.work_db import WorkDB, use_db
 from cosmic_ray.work_item import TestOutcome, WorkerOutcome, WorkResult
 
 cmd, db = sys.argv[1], sys.argv[2]
+ANNOT = re.compile(r"(->|:)\s*[\w\[\]., |]*$")
+
+
+def in_annotation(m) -> bool:
+    """A `|` of a type annotation under `from __future__ import annotations`: never
+    evaluated, so every mutant of it is equivalent."""
+    if not m.operator_name.startswith("core/ReplaceBinaryOperator_BitOr_"):
+        return False
+    try:
+        text = open(m.module_path).read()
+    except OSError:
+        return False
+    if "from __future__ import annotations" not in text:
+        return False
+    line = text.splitlines()[m.start_pos[0] - 1]
+    return bool(ANNOT.search(line[:m.start_pos[1]]))
+
+
 with use_db(db, WorkDB.Mode.open) as wdb:
     if cmd == "select":
         funcs, sample, seed = sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
         items = list(wdb.pending_work_items)
-        keep = [it for it in items if funcs == "*" or any(
-            (m.definition_name or "").split(".")[-1] in funcs.split(",") for m in it.mutations)]
+        keep = [it for it in items if (funcs == "*" or any(
+            (m.definition_name or "").split(".")[-1] in funcs.split(",") for m in it.mutations))
+            and not in_annotation(it.mutations[0])]
         if sample and len(keep) > sample:
             keep = random.Random(seed).sample(keep, sample)
         ids = {it.job_id for it in keep}
@@ -126,7 +145,8 @@ with use_db(db, WorkDB.Mode.open) as wdb:
         print(f"{len(keep)} of {len(items)} mutants selected")
     else:  # report
         name, survivors_path = sys.argv[3], sys.argv[4]
-        n = {"killed": 0, "survived": 0, "incompetent": 0, "timeout": 0, "error": 0}
+        n = {"killed": 0, "survived": 0, "incompetent": 0, "timeout": 0, "error": 0,
+             "annotation": 0}
         surv = []
         for item, res in wdb.completed_work_items:
             if res.worker_outcome == WorkerOutcome.SKIPPED:
@@ -138,6 +158,8 @@ with use_db(db, WorkDB.Mode.open) as wdb:
                 key = "timeout"
             else:
                 key = "error"
+            if key == "survived" and in_annotation(item.mutations[0]):
+                key = "annotation"  # equivalent: sessions selected before this filter
             n[key] += 1
             if key == "survived":
                 m = item.mutations[0]
@@ -150,7 +172,8 @@ with use_db(db, WorkDB.Mode.open) as wdb:
         with open(survivors_path, "w") as f:
             f.write("\n".join(surv))
         print(f"{name}: score {score} ({dead} killed incl. {n['timeout']} timeouts, "
-              f"{n['survived']} survived, {n['incompetent']} incompetent, {n['error']} errors, "
+              f"{n['survived']} survived, {n['annotation']} equivalent (annotations), "
+              f"{n['incompetent']} incompetent, {n['error']} errors, "
               f"{pending} pending){' PARTIAL' if pending else ''}")
 PY
 }
