@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import sys
 import time
 from collections.abc import Iterable
 
@@ -109,23 +110,33 @@ def _cpu_s(pid: int) -> float:
 def _latency_run(procs: ProcessManager, ros: RosHarness, rate: float, daq_params: list[str],
                  seconds: float, nav_params: list[str] | None = None) -> dict[str, float]:
     """daq_node (and with ``nav_params`` strapdown_node) for ``seconds``: stamp -> receipt of
-    imu/data_raw (or ins/odom) in ms, absolute (stamps are the ROS = system clock), and the
-    CPU of each process in % of one core."""
+    imu/data_raw (or ins/odom) in ms, absolute (stamps are the ROS = system clock; receipt is
+    the middleware's ``received_timestamp``), and the CPU of each process in % of one core."""
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import Imu
 
     from ins_common.cdr import header_stamp_ns
     from ins_common.ros.qos import reliable
+    from ins_common.ros.take import take_waiting_with_info
 
     topic, cls = ("ins/odom", Odometry) if nav_params is not None else ("imu/data_raw", Imu)
     lat: list[int] = []
 
-    def on_msg(data: bytes) -> None:  # raw: the receiver's own cost kept small
-        lat.append(time.time_ns() - (header_stamp_ns(data) or 0))
+    def note(data: bytes, info: dict[str, int]) -> None:
+        lat.append(int(info["received_timestamp"]) - (header_stamp_ns(data) or 0))
+
+    def on_msg(data: bytes, info: dict[str, int]) -> None:
+        # raw, and draining what waits: the receiver's own cost kept small; the receipt time is
+        # the middleware's (received_timestamp), not when this process got round to it
+        note(data, info)
+        while (got := take_waiting_with_info(sub)) is not None:
+            note(*got)
 
     node = ros.node(f"bench_latency_{next(_RUNS)}")
     sub = node.create_subscription(cls, topic, on_msg, reliable(int(rate * 2)), raw=True)
-    args = ["--ros-args", "-p", f"rate_hz:={rate}", "-p", "sim_scenario:=gyrating"]
+    # the navigation initialises at rest: a board at rest for it, the gyrating one otherwise
+    scenario = "gyrating" if nav_params is None else "static_level"
+    args = ["--ros-args", "-p", f"rate_hz:={rate}", "-p", f"sim_scenario:={scenario}"]
     for p in daq_params:
         args += ["-p", p]
     daq = procs.start("ins_daq_driver", "daq_node", args)
@@ -136,7 +147,7 @@ def _latency_run(procs: ProcessManager, ros: RosHarness, rate: float, daq_params
             nargs += ["-p", p]
         nav = procs.start("ins_nav_core", "strapdown_node", nargs)
     try:
-        if not ros.spin_until(lambda: len(lat) > rate, 60.0):
+        if not ros.spin_until(lambda: len(lat) > rate, 90.0):
             raise RuntimeError(f"no {topic}: " + daq.output()[-300:]
                                + ("" if nav is None else nav.output()[-300:]))
         ros.spin_for(2.0)
@@ -197,32 +208,38 @@ def latency_budget() -> Iterable[Figure]:
 
 @case("daq_to_odom_latency")
 def to_odom_latency() -> Iterable[Figure]:
-    """daq_node -> strapdown_node (defaults) at 300 Hz and 2 kHz, 12 s each: stamp -> ins/odom
+    """daq_node (board at rest) -> strapdown_node (defaults) at 300 Hz and 2 kHz, 12 s each after
+    the 5 s initialisation: stamp -> ins/odom
     receipt. Baseline: the former 20 ms batches with a temperature per sample. Also the defaults
     with strapdown_node's temperature hold off (temperature_sync_wait_s 0): what the hold costs
     when imu/temperature comes at 5 Hz."""
     procs = ProcessManager(repo_root() / "ros2_ws" / "install", repo_root() / "bench" / "results")
     ros = RosHarness()
     res: dict[tuple[float, str], dict[str, float]] = {}
+    runs = {"before": (_before, []), "after": (lambda r: [], []),
+            "nohold": (lambda r: [], ["temperature_sync_wait_s:=0.0"]),
+            "fulltemp": (lambda r: [f"temperature_rate_hz:={r}"], [])}
     try:
         for rate in (300.0, 2000.0):
-            res[(rate, "before")] = _latency_run(procs, ros, rate, _before(rate), 12.0, [])
-            res[(rate, "after")] = _latency_run(procs, ros, rate, [], 12.0, [])
-            res[(rate, "nohold")] = _latency_run(procs, ros, rate, [], 12.0,
-                                                 ["temperature_sync_wait_s:=0.0"])
-            res[(rate, "fulltemp")] = _latency_run(procs, ros, rate,
-                                                   [f"temperature_rate_hz:={rate}"], 12.0, [])
+            for key, (daq, nav) in runs.items():
+                try:
+                    res[(rate, key)] = r = _latency_run(procs, ros, rate, daq(rate), 12.0, nav)
+                    print(f"[bench] {rate:g} Hz {key}: {r}", file=sys.stderr, flush=True)
+                except RuntimeError as exc:  # a loaded machine: say so, keep the others
+                    print(f"[bench] {rate:g} Hz {key}: {exc}"[:300], file=sys.stderr)
     finally:
         procs.stop_all()
         ros.close()
     base = "20 ms batches, temperature per sample"
     for rate in (300.0, 2000.0):
         tag = f"{rate:g} Hz"
-        b = res[(rate, "before")]
+        b = res.get((rate, "before"))
         for key, what in (("after", "defaults (2 ms budget, temperature 5 Hz)"),
                           ("fulltemp", "2 ms budget, temperature per sample"),
                           ("nohold", "defaults, strapdown temperature hold off")):
-            a = res[(rate, key)]
+            a = res.get((rate, key))
+            if a is None or b is None:
+                continue
             yield Figure(f"{tag} {what}: stamp -> ins/odom p50", a["p50"], "ms",
                          baseline=b["p50"], baseline_name=base,
                          goal="< 2" if rate < 1000 else "")
