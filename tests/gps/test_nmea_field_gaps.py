@@ -38,3 +38,15 @@ def test_gsa_variants_keep_their_system_id(body: str, system_id: int | None) -> 
     assert gsa.variant is True  # type: ignore[union-attr]
     assert (gsa.pdop, gsa.hdop, gsa.vdop) == (1.7, 0.9, 1.4)  # type: ignore[union-attr]
     assert gsa.system_id == system_id  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize(("body", "variant", "system_id"), [
+    ("GNGSA,A,3,02,05,,,,,,,,,,,1.7,0.9,1.4,", False, None),  # an empty system ID: standard
+    ("GNGSA,A,3,02,05,,,,,,,,,,,1.7,0.9,1.4,2", False, 2),
+    ("GNGSA,A,3,02,05,,,,,,,,,,,1.7,0.9,1.4,12", True, None),  # one hex digit, or not an ID
+    ("GNGSA,A,3,02,05,,,,,,,,,,,1.7,0.9,1.4,AB", True, None),
+])
+def test_gsa_system_id_is_one_hex_digit(body: str, variant: bool, system_id: int | None) -> None:
+    gsa = parse_fields("GSA", _fields(body))
+    assert (gsa.variant, gsa.system_id) == (variant, system_id)  # type: ignore[union-attr]
+    assert (gsa.pdop, gsa.hdop, gsa.vdop) == (1.7, 0.9, 1.4)  # type: ignore[union-attr]
