@@ -125,6 +125,12 @@ class FakeGraph:
         self._diag = self.node.create_publisher(DiagnosticArray, "/diagnostics", reliable(10))
         self._types = (Vector3Stamped, Odometry, NavSatFix, DiagnosticArray)
         self.node.create_service(Trigger, "ins/initialize", self._initialize)
+        from std_srvs.srv import SetBool
+
+        self.righting_calls: list[bool] = []
+        self.reset_calls = 0
+        self.node.create_service(SetBool, "ins/set_righting", self._set_righting)
+        self.node.create_service(Trigger, "ins/reset", self._reset)
         self.node.create_timer(0.02, self._publish)
         self.node.create_timer(0.5, self._publish_slow)
         self._ros = ros
@@ -155,6 +161,16 @@ class FakeGraph:
             t_ns = int((self.sim_t0[0] + time.monotonic() - self.sim_t0[1]) * 1e9)
         sec, nsec = divmod(t_ns - int(minus_s * 1e9), 1_000_000_000)
         return Time(sec=sec, nanosec=nsec)
+
+    def _set_righting(self, req: Any, resp: Any) -> Any:
+        self.righting_calls.append(bool(req.data))
+        resp.success, resp.message = True, f"test server: righting {'on' if req.data else 'off'}"
+        return resp
+
+    def _reset(self, req: Any, resp: Any) -> Any:
+        self.reset_calls += 1
+        resp.success, resp.message = True, "test server: reset"
+        return resp
 
     def _publish(self) -> None:
         import math

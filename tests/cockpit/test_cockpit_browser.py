@@ -2,7 +2,8 @@
 ``ins cockpit`` as a process and a stand-in graph in this process: the page loads without
 console errors, the horizon and the compass show the published bank and heading, a diagnostic
 message with ``<script>`` shows as text and runs nothing, Initialise calls ``ins/initialize``
-and shows its answer, and the page reconnects after the cockpit restarts."""
+and shows its answer (Righting and Reset their services), and the page reconnects after the
+cockpit restarts."""
 
 from __future__ import annotations
 
@@ -48,9 +49,10 @@ def test_page_shows_the_graph_and_calls_the_services(
     assert shown["pitch_deg"] == pytest.approx(5.0)
     assert _rotation(page, "horizon") == pytest.approx(-20.0)  # bank right: horizon turns left
     assert _rotation(page, "compass-card") == pytest.approx(30.0)
-    assert page.text_content("#bank") == "+20.0°"
-    assert page.text_content("#heading") == "+30.0°"
-    assert page.text_content("#bearing") == "330°"  # γ counter-clockwise: bearing −γ
+    # the readouts (drawn on the next animation frame)
+    wait_js(page, "document.getElementById('bank').textContent === '+20.0°' && "
+                  "document.getElementById('heading').textContent === '+30.0°' && "
+                  "document.getElementById('bearing').textContent === '330°'")  # bearing −γ
     # GET /api/state has the contract's keys with the same values
     with urllib.request.urlopen(url + "api/state", timeout=10) as r:
         state = json.loads(r.read())
@@ -81,6 +83,15 @@ def test_page_shows_the_graph_and_calls_the_services(
     page.click("#btn-initialize")
     wait_js(page, "window.cockpit.lastAnswer !== null")
     assert fake_graph.init_calls == 1 and "try again" in (page.text_content("#answer") or "")
+    # Righting (on, from the strapdown node's diagnostics) turns it off; Reset calls ins/reset
+    wait_js(page, "document.getElementById('btn-righting').textContent === 'Righting: on'")
+    for button, expected in (("#btn-righting", "test server: righting off"),
+                             ("#btn-reset", "test server: reset")):
+        page.evaluate("window.cockpit.lastAnswer = null")
+        page.click(button)
+        wait_js(page, "window.cockpit.lastAnswer !== null")
+        assert expected in (page.text_content("#answer") or "")
+    assert fake_graph.righting_calls == [False] and fake_graph.reset_calls == 1
     # the node restarts: the page reconnects and shows new values
     assert cockpit.stop() == 0
     wait_js(page, "!window.cockpit.connected")
