@@ -6,7 +6,9 @@ One graph (``daq_node`` on the simulated drive at 300 Hz, ``strapdown_node``) ru
 the first window is measured without the cockpit (the baseline), the second with ``ins cockpit
 --param update_rate_hz=20.0`` and one WebSocket client in this process (the cockpit's own cost,
 no browser), the third with the page open in Debian's chromium (Playwright: frame rate and
-latency; the browser itself takes CPU from the graph). Each window is ``WINDOW_S`` long.
+latency; the browser itself takes CPU from the graph), and a last one without the cockpit again
+(the baseline is both windows without it: the load of a shared machine drifts). Each window
+is ``WINDOW_S`` long.
 """
 
 from __future__ import annotations
@@ -188,6 +190,11 @@ def cockpit_live() -> Iterable[Figure]:
         ws = _ws_window(url, WINDOW_S, lat, {"cockpit": cockpit.pid, "nav": nav.pid})
         page = _page_window(url, WINDOW_S, lat, {"cockpit": cockpit.pid, "nav": nav.pid})
         procs.stop(cockpit)
+        # a second window without the cockpit: the load of a shared machine drifts
+        c0, w0 = _cpu_s(nav.pid), time.monotonic()
+        without += lat.window(WINDOW_S)
+        nav_cpu_without = (nav_cpu_without
+                           + 100.0 * (_cpu_s(nav.pid) - c0) / (time.monotonic() - w0)) / 2
         del daq
     finally:
         lat.close()

@@ -19,6 +19,7 @@
     # Calls of one service from the page closer together than this are refused (HTTP 429,
     # shown on the page), s, [0, 60]; and only one call per service is in flight at a time.
     service_min_interval_s: 1.0
-    # KEEP_LAST depth of the cockpit's best-effort subscriptions (messages, [1, 1000]): it
-    # only ever reads the newest one, so a small queue suffices and never slows a publisher.
+    # KEEP_LAST depth of the cockpit's best-effort subscriptions to gps/fix and /diagnostics,
+    # where every message counts (messages, [1, 1000]); the high-rate topics keep only the
+    # newest message (depth 1). Best-effort never slows a publisher.
     queue_depth: 20

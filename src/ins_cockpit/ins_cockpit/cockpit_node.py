@@ -1,12 +1,13 @@
 """The cockpit's rclpy side: reads the graph's topics into :class:`CockpitState` and calls the
 strapdown node's services for the page.
 
-Cost does not grow with the topics' rates: the subscriptions (best-effort, small KEEP_LAST
-queues: a slow cockpit never holds a publisher back) live on a second node that no executor
-spins, so a message never wakes this process. A steady-clock timer at ``update_rate_hz`` takes
-what is queued, decodes only the newest ``ins/attitude``, ``ins/odom``, ``sim/truth`` and
-``imu/temperature`` (every ``gps/fix`` and ``/diagnostics``: they are slow and each counts),
-updates the state and tells the web server to push (:meth:`CockpitServer.tick`).
+Cost does not grow with the topics' rates: the subscriptions (best-effort: a slow cockpit
+never holds a publisher back) live on a second node that no executor spins, so a message never
+wakes this process. ``ins/attitude``, ``ins/odom``, ``sim/truth``, ``imu/temperature`` and
+``ins/fix`` keep one message (KEEP_LAST 1: DDS replaces it with the newest); ``gps/fix`` and
+``/diagnostics`` keep ``queue_depth`` (slow, and each one counts). A steady-clock timer at
+``update_rate_hz`` takes what is there, updates the state and tells the web server to push
+(:meth:`CockpitServer.tick`). The ``received`` counters count what was taken.
 
 Service calls arrive from the web thread through :meth:`CockpitNode.call` (thread-safe): a
 queue and a guard condition hand them to this node's executor, which calls ``ins/initialize``,
@@ -50,7 +51,7 @@ PARAMS = [
     Param("service_timeout_s", float, "longest wait for a service answer, s", 1.0, 300.0),
     Param("service_min_interval_s", float, "least spacing of calls of one service, s", 0.0,
           60.0),
-    Param("queue_depth", int, "KEEP_LAST depth of the best-effort subscriptions", 1, 1000),
+    Param("queue_depth", int, "KEEP_LAST depth of the gps/fix and /diagnostics taps", 1, 1000),
 ]
 
 # topic -> message class; "latest": only the newest message of a tick is decoded
@@ -77,9 +78,12 @@ class CockpitNode(Node):
         # The subscriptions' node is never spun (see the module docstring).
         self._taps = Node("cockpit_taps", context=self.context,
                           namespace=self.get_namespace())
-        qos = best_effort(p["queue_depth"])
-        self._subs = {t: self._taps.create_subscription(cls, t, _ignore, qos, raw=True)
-                      for t, cls in {**_LATEST, **_EVERY}.items()}
+        # latest-only topics keep one message: DDS replaces it, nothing queues up to be taken
+        self._subs = {t: self._taps.create_subscription(cls, t, _ignore, best_effort(1), raw=True)
+                      for t, cls in _LATEST.items()}
+        self._subs.update({t: self._taps.create_subscription(
+            cls, t, _ignore, best_effort(p["queue_depth"]), raw=True)
+            for t, cls in _EVERY.items()})
         self._datum_sub = self._taps.create_subscription(NavSatFix, "ins/datum", _ignore,
                                                          latched(1), raw=True)
         self._srv_clients = {
