@@ -50,3 +50,31 @@ def test_gsa_system_id_is_one_hex_digit(body: str, variant: bool, system_id: int
     gsa = parse_fields("GSA", _fields(body))
     assert (gsa.variant, gsa.system_id) == (variant, system_id)  # type: ignore[union-attr]
     assert (gsa.pdop, gsa.hdop, gsa.vdop) == (1.7, 0.9, 1.4)  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize("ll", ["807.038,N,01131.000,E", "4807.038,N,1131.000,E",
+                                "48.038,N,01131.000,E"])
+def test_a_coordinate_with_too_few_degree_digits_is_an_error(ll: str) -> None:
+    with pytest.raises(FieldError, match=r"is not \(d\)ddmm.mmmm"):
+        parse_fields("GGA", _fields(f"GPGGA,123519.00,{ll},1,08,0.9,545.4,M,46.9,M,,"))
+
+
+@pytest.mark.parametrize(("yy", "year"), [("79", 2079), ("80", 1980), ("99", 1999), ("00", 2000)])
+def test_rmc_two_digit_years_pivot_at_80(yy: str, year: int) -> None:
+    rmc = parse_fields("RMC", _fields(f"GPRMC,123519.00,A,4807.038,N,01131.000,E,001.0,084.4,"
+                                      f"2303{yy},003.1,W,A"))
+    assert rmc.date == (year, 3, 23)  # type: ignore[union-attr]
+    # one knot is 1852 m per hour (the definition, not the module's constant)
+    assert rmc.speed_m_s == pytest.approx(1852.0 / 3600.0, rel=1e-15)  # type: ignore[union-attr]
+
+
+def test_gga_without_a_quality_field_is_no_fix() -> None:
+    gga = parse_fields("GGA", _fields("GPGGA,123519.00,,,,,,08,0.9,,M,,M,,"))
+    assert gga.quality == 0  # type: ignore[union-attr]
+
+
+def test_gns_fields_in_place() -> None:
+    gns = parse_fields("GNS", _fields("GNGNS,123519.00,4807.038,N,01131.000,E,AA,08,1.3,545.4,"
+                                      "46.9,,,V"))
+    assert (gns.num_sats, gns.hdop, gns.alt_msl_m, gns.geoid_sep_m) == (  # type: ignore[union-attr]
+        8, 1.3, 545.4, 46.9)
