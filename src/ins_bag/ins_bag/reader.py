@@ -29,6 +29,7 @@ length + UTF-8``, maps ``u32 byte length + pairs``; all little endian.
 
 from __future__ import annotations
 
+import bisect
 import heapq
 import os
 import struct
@@ -295,7 +296,8 @@ class BagReader:
         group: list[ChunkInfo] = []
         group_end = -1
         for chunk in chunks:
-            if group and chunk.start_ns > group_end:
+            # a chunk starting where the group ends needs no merge: ties keep file order
+            if group and chunk.start_ns >= group_end:
                 yield from self._merge(group, sel, lo, hi)
                 group = []
             group.append(chunk)
@@ -313,44 +315,46 @@ class BagReader:
         if records is None:
             return []
         out = []
+        last = -1
+        ordered = True
         for cid, log_t, pub_t, data in self._chunk_messages(records):
             s = sel(cid)
             if s is not None and lo <= log_t < hi:
                 out.append(BagMessage(s[0], s[1], log_t, pub_t, data))
-        if sort and any(out[i].log_time_ns > out[i + 1].log_time_ns
-                        for i in range(len(out) - 1)):
+                if log_t < last:
+                    ordered = False
+                last = log_t
+        if sort and not ordered:
             out.sort(key=lambda m: m.log_time_ns)  # stable: ties keep file order
         return out
 
     def _merge(self, group: list[ChunkInfo], sel: _Selector, lo: int, hi: int
                ) -> Iterator[BagMessage]:
         """Chunks overlapping in time (sorted by start), merged by log time: a chunk is read
-        when the merge reaches its start, released when its last message is out."""
+        when the merge reaches its start, released when its last message is out. Each step
+        yields the run of one chunk up to the next chunk's head (found by bisection)."""
         if len(group) == 1:
             yield from self._chunk_selection(group[0], sel, lo, hi)
             return
-        heap: list[tuple[int, int, int, list[BagMessage]]] = []  # (time, chunk no., pos, msgs)
+        # (head time, chunk no., position, messages, their times)
+        heap: list[tuple[int, int, int, list[BagMessage], list[int]]] = []
         nxt = 0
         while True:
             while nxt < len(group) and (not heap or group[nxt].start_ns <= heap[0][0]):
                 msgs = self._chunk_selection(group[nxt], sel, lo, hi)
                 if msgs:
-                    heapq.heappush(heap, (msgs[0].log_time_ns, nxt, 0, msgs))
+                    times = [m.log_time_ns for m in msgs]
+                    heapq.heappush(heap, (times[0], nxt, 0, msgs, times))
                 nxt += 1
             if not heap:
                 return
-            _, k, j, msgs = heapq.heappop(heap)
-            # a run of this chunk up to the next head or the next chunk's start
+            _, k, j, msgs, times = heapq.heappop(heap)
             limit = min(heap[0][0] if heap else 2**64,
                         group[nxt].start_ns if nxt < len(group) else 2**64)
-            n = len(msgs)
-            yield msgs[j]
-            j += 1
-            while j < n and msgs[j].log_time_ns < limit:
-                yield msgs[j]
-                j += 1
-            if j < n:
-                heapq.heappush(heap, (msgs[j].log_time_ns, k, j, msgs))
+            end = max(j + 1, bisect.bisect_left(times, limit, j))
+            yield from msgs[j:end]
+            if end < len(msgs):
+                heapq.heappush(heap, (times[end], k, end, msgs, times))
 
     def _unchunked_messages(self, sel: _Selector, lo: int, hi: int, ordered: bool
                             ) -> Iterator[BagMessage]:
