@@ -318,7 +318,7 @@ class CockpitServer:
         await ws.prepare(request)
         sent: dict[str, int] = {}
         first = self.state.frame(sent) or {}
-        first["hello"] = {"rate_hz": None, "server_time": time.time()}
+        first["hello"] = {"server_time": time.time()}
         await ws.send_str(_dumps(first))
         self._clients[ws] = sent
         self.connections += 1
