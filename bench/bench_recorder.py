@@ -343,11 +343,13 @@ def _soak() -> Iterator[object]:
         stamps = np.zeros(0, dtype=np.int64)
         with BagReader(bag) as r:
             meta = r.metadata.get("ins_recorder", [{}])[0]
-            for topic, period_ns in (("/imu/data_raw", 500_000), ("/imu/temperature", 500_000),
-                                     ("/ins/odom", 500_000), ("/imu/data", 500_000),
-                                     ("/ins/attitude", 500_000), ("/sim/truth", 10_000_000)):
+            for topic in ("/imu/data_raw", "/imu/temperature", "/ins/odom", "/imu/data",
+                          "/ins/attitude", "/sim/truth"):
                 st = np.array([header_stamp_ns(m.data) for m in r.messages([topic])],
                               dtype=np.int64)
+                # each topic's own period (imu/temperature has its own rate since daq_node's
+                # temperature_rate_hz)
+                period_ns = float(np.median(np.diff(st))) if len(st) > 1 else 1.0
                 steps = np.rint(np.diff(st) / period_ns).astype(np.int64)
                 gaps[topic] = int(np.sum(steps[steps > 0] - 1)) if len(st) > 1 else 0
                 if topic == "/imu/data_raw":

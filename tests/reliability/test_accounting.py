@@ -40,7 +40,8 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
 
     out = tmp_path / "lossy.mcap"
     rec = procs.start("ins_bringup", "ins", ["record", "-o", str(out), "/acc/imu",
-                                             "--queue-depth", "50"], name="recorder")
+                                             "--queue-depth", "50", "--diagnostics-period",
+                                             "0.2"], name="recorder")
     node = ros.node("accounting_source")
     diags: list[DiagnosticStatus] = []
     node.create_subscription(
@@ -50,8 +51,12 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
     pub = node.create_publisher(Imu, "/acc/imu",
                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
     assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 30.0), rec.output()
-    ros.spin_for(1.5)  # the recorder's discovery has seen the one publisher (gap tracking on)
     sent = 0
+
+    def received() -> int:  # what the recorder said it took, in its last report
+        vals = [kv.value for kv in diags[-1].values if kv.key == "/acc/imu received"] \
+            if diags else []
+        return int(vals[0]) if vals else -1
 
     def send(n: int) -> None:
         nonlocal sent
@@ -63,20 +68,37 @@ def test_recorder_counts_what_it_lost(procs: ProcessManager, ros: RosHarness,
             if sent % 50 == 0:
                 ros.executor.spin_once(timeout_sec=0.0)
 
-    send(300)  # more than the 200 steps StampGaps learns the period from
-    ros.spin_for(1.0)
+    from rclpy.duration import Duration
+
+    def acked() -> bool:
+        return bool(pub.wait_for_all_acked(Duration(seconds=0.05)))
+
+    reports: list[tuple[int, bytes]] = []
+    counts: list[int] = []
+
+    def settled(level: bytes | None = None) -> bool:
+        """Two reports of the recorder alike (it took everything it will take)."""
+        if diags and (not counts or counts[-1] != len(diags)):
+            counts.append(len(diags))
+            reports.append((received(), diags[-1].level))
+        return len(reports) >= 2 and reports[-1] == reports[-2] and reports[-1][0] > 0 and \
+            (level is None or reports[-1][1] == level)
+
+    for _ in range(12):  # 300 messages, more than the 200 steps StampGaps learns the period
+        send(25)         # from, each 25 taken before the next (nothing lost while it learns)
+        assert ros.spin_until(lambda: received() >= sent, 30.0), rec.output()[-2000:]
     os.kill(rec.pid, signal.SIGSTOP)
     try:
         send(3000)
-        ros.spin_for(0.5)
     finally:
         os.kill(rec.pid, signal.SIGCONT)
-    ros.spin_for(1.5)
     send(200)
-    ros.spin_until(lambda: any(d.level == DiagnosticStatus.WARN for d in diags), 5.0)
-    # A reliable writer resends to the thawed reader on its heartbeat (Fast DDS: every 3 s):
-    # give the tail time to arrive before the recorder stops (in one CI run it had not).
-    ros.spin_for(4.0)
+    # Everything the writer still has reaches the thawed reader (a reliable writer resends on
+    # its heartbeat, Fast DDS every 3 s): wait for the acknowledgements, then for the
+    # recorder's count to settle (two reports alike, WARN), however loaded the machine.
+    assert ros.spin_until(acked, 60.0)
+    reports.clear()
+    assert ros.spin_until(lambda: settled(DiagnosticStatus.WARN), 60.0), reports
     assert procs.stop(rec) == 0, rec.output()[-2000:]
     text = rec.output()
     with BagReader(out) as r:
@@ -116,10 +138,10 @@ def test_strapdown_node_counts_the_samples_it_never_got(procs: ProcessManager,
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Imu
 
-    from ins_common.ros.qos import reliable
+    from ins_common.ros.qos import best_effort, reliable
 
     diags: list[dict[str, str]] = []
-    seen = [0]
+    newest = [0]  # the newest imu/data_raw stamp (a depth-1 queue: no backlog to work off)
     obs = ros.node("input_loss_observer")
     obs.create_subscription(
         DiagnosticArray, "/diagnostics",
@@ -127,8 +149,10 @@ def test_strapdown_node_counts_the_samples_it_never_got(procs: ProcessManager,
                                                                         "_msg": s.message}
                                for s in m.status if s.name.startswith("strapdown_node")),
         reliable(100))
-    obs.create_subscription(Imu, "imu/data_raw", lambda m: seen.__setitem__(0, seen[0] + 1),
-                            reliable(20000))
+    obs.create_subscription(
+        Imu, "imu/data_raw",
+        lambda m: newest.__setitem__(0, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
+        best_effort(1))
     procs.start("ins_daq_driver", "daq_node", ["--ros-args", "-p", "rate_hz:=2000.0"])
     nav = procs.start("ins_nav_core", "strapdown_node")
 
@@ -139,16 +163,17 @@ def test_strapdown_node_counts_the_samples_it_never_got(procs: ProcessManager,
     assert ros.spin_until(lambda: counted(lambda d: True), 60.0), nav.output()[-2000:]
     assert all(d["imu_input_lost"] == "0" for d in diags), diags[-1]
     os.kill(nav.pid, signal.SIGSTOP)
-    try:
-        before = seen[0]
-        assert ros.spin_until(lambda: seen[0] - before >= 5000, 30.0)  # 2.5 s at 2 kHz
+    try:  # stopped for 2.5 s of the board's samples (5000, more than daq_node's writer keeps)
+        assert ros.spin_until(lambda: newest[0] > 0, 30.0)
+        stopped_at = newest[0]
+        assert ros.spin_until(lambda: newest[0] - stopped_at >= 2_500_000_000, 30.0)
     finally:
         os.kill(nav.pid, signal.SIGCONT)
     assert ros.spin_until(lambda: counted(lambda d: int(d["imu_input_lost"]) > 0), 30.0), \
         nav.output()[-2000:]
     lost = next(d for d in diags if int(d.get("imu_input_lost", 0)) > 0)
     assert lost["_level"] == b"\x01" and "lost before the node" in lost["_msg"], lost
-    assert int(lost["imu_input_lost"]) < seen[0]
+    assert int(lost["imu_input_lost"]) <= 2.5 * 2000 + 2000  # the stall, with margin
     assert int(lost["imu_input_lost"]) == max(int(lost["imu_lost_events"]),
                                               int(lost["imu_sequence_gaps"]))
 

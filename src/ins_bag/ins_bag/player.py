@@ -256,6 +256,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "has a matched subscriber (default 0: do not wait)")
 
 
+#: After the last message: how long to wait for reliable subscribers to acknowledge it, s.
+ACK_TIMEOUT_S = 5.0
+
+
+def _wait_for_acks(node: PlayerNode, stop: Any, timeout_s: float) -> None:
+    """Until every reliable subscriber has acknowledged everything published (a process that
+    ends earlier takes the unacknowledged messages with it), a stop request or the timeout."""
+    from rclpy.duration import Duration
+
+    pubs = [*node._pubs.values(), *([node._clock_pub] if node._clock_pub is not None else [])]
+    end = time.monotonic() + timeout_s
+    while pubs and not stop.requested and time.monotonic() < end:
+        pubs = [p for p in pubs if not p.wait_for_all_acked(Duration(seconds=0.05))]
+
+
 def _options(args: argparse.Namespace) -> PlayOptions:
     if not args.rate > 0:
         raise ConfigError(f"--rate must be > 0, got {args.rate}")
@@ -305,9 +320,7 @@ def run(args: argparse.Namespace) -> int:
             try:
                 spin_until_stopped(executor, stop, player.finished.is_set)
                 if not stop.requested:
-                    # let reliable subscribers fetch the last messages
-                    end = time.monotonic() + 0.3
-                    spin_until_stopped(executor, stop, lambda: time.monotonic() >= end)
+                    _wait_for_acks(node, stop, ACK_TIMEOUT_S)
             finally:
                 shutdown_executor(executor)
             if node.error is not None:

@@ -331,6 +331,7 @@ class RecorderNode(Node):
         callback: Any = self._callback_for(topic)  # (bytes, MessageInfo): rclpy passes both
         st = self.stats.setdefault(topic, _TopicStats())
         st.last_seq = None
+        st.single_publisher = self.count_publishers(topic) == 1  # gaps tracked from the start
         if st.stamps is None:
             with contextlib.suppress(Exception):
                 st.stamps = StampGaps() if has_header(normalize_type(msgtype)) else None
