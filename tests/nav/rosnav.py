@@ -1,8 +1,9 @@
-"""In-process rclpy helpers for the strapdown node tests: the node under test spins in a
-MultiThreadedExecutor on a background thread (its ins/initialize service blocks until the window
-ends, as the contract says, so it needs a second thread), with a test node publishing IMU data
-and receiving the outputs in its own SingleThreadedExecutor on a second thread (sharing the
-node's executor, the peer's callbacks fell seconds behind the node's output at 300 Hz)."""
+"""In-process rclpy helpers for the strapdown node tests: the node under test spins on a
+background thread in the executor the shipped ``strapdown_node`` uses
+(``strapdown_node.EXECUTOR_THREADS``: one thread; its ins/initialize service waits as a
+coroutine), with a test node publishing IMU data and receiving the outputs in its own
+SingleThreadedExecutor on a second thread (sharing the node's executor, the peer's callbacks
+fell seconds behind the node's output at 300 Hz)."""
 
 from __future__ import annotations
 
@@ -26,11 +27,13 @@ class NodeRig:
         from sensor_msgs.msg import Imu, Temperature
 
         from ins_common.ros.qos import reliable
-        from ins_nav_core.strapdown_node import StrapdownNode
+        from ins_nav_core.strapdown_node import EXECUTOR_THREADS, StrapdownNode
 
         self.context = Context()
         rclpy.init(context=self.context)
-        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        self.executor: Any = (
+            SingleThreadedExecutor(context=self.context) if EXECUTOR_THREADS <= 1
+            else MultiThreadedExecutor(num_threads=EXECUTOR_THREADS, context=self.context))
         self.nav = StrapdownNode(
             context=self.context,
             parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],

@@ -56,7 +56,8 @@ from ins_nav_core.params import BASE_FRAME, ODOM_FRAME, PACKAGE, PARAMS, build_c
 from ins_nav_core.step import warm_up
 
 __all__ = [
-    "PARAMS", "StrapdownNode", "build_core", "main", "to_attitude", "to_imu", "to_odometry",
+    "EXECUTOR_THREADS", "PARAMS", "StrapdownNode", "build_core", "main", "to_attitude",
+    "to_imu", "to_odometry",
 ]
 
 _DRAIN_MAX = 500  # samples integrated per executor dispatch at most
@@ -377,11 +378,16 @@ class StrapdownNode(Node):
         return resp
 
 
+#: Executor threads of the shipped node (1: a SingleThreadedExecutor): every callback of this
+#: node is short (ins/initialize waits as a coroutine), and rclpy's MultiThreadedExecutor added
+#: 2–50 ms (p50) of dispatch latency between a sample's arrival and its ins/odom
+#: (bench/bench_nav.py, live latency). The node tests run it the same way.
+EXECUTOR_THREADS = 1
+
+
 def main(args: list[str] | None = None) -> None:
-    # A single-threaded executor: every callback of this node is short (ins/initialize waits
-    # as a coroutine), and rclpy's MultiThreadedExecutor added 2–50 ms (p50) of dispatch
-    # latency between a sample's arrival and its ins/odom (bench/bench_nav.py, live latency).
-    sys.exit(run_node(lambda: StrapdownNode(), "strapdown_node", args, threads=1))
+    sys.exit(run_node(lambda: StrapdownNode(), "strapdown_node", args,
+                      threads=EXECUTOR_THREADS))
 
 
 if __name__ == "__main__":
