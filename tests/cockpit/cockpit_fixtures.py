@@ -110,6 +110,7 @@ class FakeGraph:
         self.pitch_deg = 0.0
         self.heading_deg = 0.0
         self.diag_message = "navigating"
+        self.attitude_on = True  # False: ins/odom only (the page before any attitude)
         self.init_calls = 0
         # sim time: stamps and /clock start at sim_time_s and advance with the wall clock
         self.sim_t0 = (sim_time_s, time.monotonic()) if sim_time_s is not None else None
@@ -184,7 +185,8 @@ class FakeGraph:
         m.vector.x = math.radians(self.bank_deg)
         m.vector.y = math.radians(self.pitch_deg)
         m.vector.z = math.radians(self.heading_deg)
-        self._att.publish(m)
+        if self.attitude_on:
+            self._att.publish(m)
         o = Odometry()
         o.header.stamp, o.header.frame_id = stamp, "odom"
         o.pose.pose.position.x, o.pose.pose.position.y = 3.0, 4.0

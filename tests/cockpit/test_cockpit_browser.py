@@ -36,11 +36,16 @@ def test_page_shows_the_graph_and_calls_the_services(
     fake_graph.bank_deg, fake_graph.pitch_deg, fake_graph.heading_deg = 20.0, 5.0, 30.0
     fake_graph.diag_message = ('<script>window.__pwned = 1</script>'
                                '<img src=x onerror="window.__pwned = 2">')
+    fake_graph.attitude_on = False  # first ins/odom alone: no angles yet, the page still draws
     url = cockpit.start()
     page = browser.new_page(viewport={"width": 1280, "height": 900})
     errors = console_errors(page)
     page.goto(url)
     wait_js(page, "window.cockpit && window.cockpit.connected")
+    wait_js(page, "document.getElementById('east').textContent === '3.00 m'", timeout_s=40)
+    assert page.text_content("#bank") == "–"
+    assert errors == [] and page.evaluate("window.cockpit.errors") == [], errors
+    fake_graph.attitude_on = True
     # the horizon and the compass show what was published (the page's state and its SVG)
     wait_js(page, "window.cockpit.shown.bank_deg !== null && "
                   "Math.abs(window.cockpit.shown.bank_deg - 20) < 1e-6 && "
@@ -54,8 +59,13 @@ def test_page_shows_the_graph_and_calls_the_services(
                   "document.getElementById('heading').textContent === '+30.0°' && "
                   "document.getElementById('bearing').textContent === '330°'")  # bearing −γ
     # GET /api/state has the contract's keys with the same values
-    with urllib.request.urlopen(url + "api/state", timeout=10) as r:
-        state = json.loads(r.read())
+    deadline = time.monotonic() + 30
+    while True:  # until the diagnostics (2 Hz) are in too
+        with urllib.request.urlopen(url + "api/state", timeout=10) as r:
+            state = json.loads(r.read())
+        if state["gps"]["satellites"] is not None or time.monotonic() > deadline:
+            break
+        time.sleep(0.1)
     assert set(state) >= CONTRACT_KEYS
     assert state["bank_deg"] == pytest.approx(20.0) and state["heading_deg"] == pytest.approx(30.0)
     assert state["gps"]["satellites"] == 8 and state["nav_state"] == "navigating"
@@ -63,7 +73,8 @@ def test_page_shows_the_graph_and_calls_the_services(
     wait_js(page, "window.cockpit.model.diagnostics.some(d => d.name.startsWith('cockpit') && "
                   "Number(d.values.clients) >= 1)")
     # a diagnostic message with markup shows as text and runs nothing
-    wait_js(page, "document.querySelector('#diag-body .diag-message') !== null")
+    wait_js(page, "[...document.querySelectorAll('#diag-body .diag-message')]"
+                  ".some(e => e.textContent.includes('window.__pwned'))")
     messages = page.eval_on_selector_all("#diag-body .diag-message", "els => els.map(e => "
                                          "e.textContent)")
     assert fake_graph.diag_message in messages

@@ -16,9 +16,10 @@
     connected: false, frames: 0, connects: 0, model: model, fps: 0, shown: {},
     lastAnswer: null, latency_ms: null, errors: [],
   };
+  const fin = (v) => typeof v === "number" && isFinite(v);  // isFinite(null) is true
   const $ = (id) => document.getElementById(id);
   const text = (id, s) => { const el = $(id); if (el.textContent !== s) el.textContent = s; };
-  const num = (v, digits, unit) => (v === null || v === undefined || !isFinite(v))
+  const num = (v, digits, unit) => !fin(v)
     ? "–" : (v >= 0 && unit === "°" ? "+" : "") + Number(v).toFixed(digits) + (unit || "");
 
   function svg(tag, attrs, parent) {
@@ -145,8 +146,8 @@
   const dirty = { values: true, track: true, diag: true };
   function renderInstruments() {
     const n = model.nav || {};
-    const bank = isFinite(n.bank_deg) ? n.bank_deg : 0, pitch = isFinite(n.pitch_deg) ? n.pitch_deg : 0;
-    const heading = isFinite(n.heading_deg) ? n.heading_deg : 0;
+    const bank = fin(n.bank_deg) ? n.bank_deg : 0, pitch = fin(n.pitch_deg) ? n.pitch_deg : 0;
+    const heading = fin(n.heading_deg) ? n.heading_deg : 0;
     const y = Math.max(-80, Math.min(80, pitch)) * PX_PER_DEG;
     $("horizon").setAttribute("transform", `rotate(${(-bank).toFixed(2)}) translate(0 ${y.toFixed(2)})`);
     $("bank-pointer").setAttribute("transform", `rotate(${(-bank).toFixed(2)})`);
@@ -162,7 +163,7 @@
     text("bank", num(n.bank_deg, 1, "°"));
     text("pitch", num(n.pitch_deg, 1, "°"));
     text("heading", num(n.heading_deg, 1, "°"));
-    text("bearing", isFinite(n.heading_deg) && n.heading_deg !== null
+    text("bearing", fin(n.heading_deg)
       ? (((-n.heading_deg % 360) + 360) % 360).toFixed(0) + "°" : "–");
     text("speed", num(n.speed_m_s, 2, " m/s"));
     text("altitude", num(n.altitude_m, 1, " m"));
@@ -248,7 +249,7 @@
     ctx.fillStyle = "#ff9f43";
     for (const p of model.tracks.gps) { ctx.beginPath(); ctx.arc(X(p[1]), Y(p[2]), 2.5, 0, 2 * Math.PI); ctx.fill(); }
     const n = model.nav || {};
-    if (isFinite(n.east_m) && n.east_m !== null) {
+    if (fin(n.east_m) && fin(n.north_m)) {
       ctx.fillStyle = "#ffffff"; ctx.beginPath(); ctx.arc(X(n.east_m), Y(n.north_m), 4, 0, 2 * Math.PI); ctx.fill();
     }
     text("track-scale", `grid ${step} m · ${model.tracks.fused.length} fused, ${model.tracks.gps.length} GPS, ${model.tracks.truth.length} truth points`);
@@ -256,10 +257,11 @@
 
   let fpsCount = 0, fpsT0 = performance.now();
   function frame(t) {
+    requestAnimationFrame(frame);  // first: a failed draw must not end the loop
     renderInstruments();
-    if (dirty.values) { renderValues(); dirty.values = false; }
-    if (dirty.track) { renderTrack(); dirty.track = false; }
-    if (dirty.diag) { renderDiagnostics(); dirty.diag = false; }
+    if (dirty.values) { dirty.values = false; renderValues(); }
+    if (dirty.track) { dirty.track = false; renderTrack(); }
+    if (dirty.diag) { dirty.diag = false; renderDiagnostics(); }
     const stale = !model.navAt || (performance.now() - model.navAt) / 1000 > STALE_S;
     $("stale").classList.toggle("hidden", !stale || !cockpit.connected);
     fpsCount += 1;
@@ -268,7 +270,6 @@
       fpsCount = 0; fpsT0 = t;
       text("fps", cockpit.fps.toFixed(0) + " fps");
     }
-    requestAnimationFrame(frame);
   }
 
   function start() {
