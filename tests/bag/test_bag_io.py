@@ -251,8 +251,9 @@ def test_read_only_directory(tmp_path: Path) -> None:
     try:
         target = ro if not os.access(ro, os.W_OK) else Path("/sys/kernel")
         assert target.is_dir() and not (target / "x.mcap").exists()
-        with pytest.raises(BagWriteError, match=r"cannot create .*Permission denied"):
+        with pytest.raises(BagWriteError, match=r"cannot create .*Permission denied") as info:
             BagWriter(target / "x.mcap")
+        assert "does the directory exist" not in str(info.value)  # that hint is for ENOENT
         assert not (target / "x.mcap").exists()
     finally:
         ro.chmod(0o700)
