@@ -41,9 +41,12 @@ __all__ = [
 ]
 
 #: Least delay from starting the sources (once the subscribers are up) to simulated t = 0, s;
-#: on a loaded machine 1.5 times what the subscribers took to start, at most MAX_START_DELAY_S.
+#: on a loaded machine twice what the subscribers took to start plus DISCOVERY_S (the
+#: subscribers must also have matched daq_node's publishers: that took 1.7 s once at load 12),
+#: at most MAX_START_DELAY_S.
 SIM_START_DELAY_S = 3.0
-MAX_START_DELAY_S = 15.0
+DISCOVERY_S = 2.0
+MAX_START_DELAY_S = 20.0
 
 NODES = {
     "daq_node": ("ins_daq_driver", "daq_node", "daq_node.yaml"),
@@ -190,7 +193,8 @@ def running_graph(opts: BringupOptions, work_dir: Path, stop: Any = None) -> Ite
         # loaded the machine is; a daq_node later than t = 0 publishes its backlog at once,
         # possibly before the subscribers have matched it.
         startup_s = time.monotonic() - t_launch
-        graph.start_delay_s = min(MAX_START_DELAY_S, max(SIM_START_DELAY_S, 1.5 * startup_s))
+        graph.start_delay_s = min(MAX_START_DELAY_S,
+                                  max(SIM_START_DELAY_S, 2.0 * startup_s + DISCOVERY_S))
         start_time_s = 0.0 if opts.hardware else time.time() + graph.start_delay_s
         with sim_receiver(opts, work_dir / "gps_pty", start_time_s) as port:
             for spec in graph_specs(opts, port, start_time_s):
