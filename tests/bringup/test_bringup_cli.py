@@ -52,7 +52,23 @@ def test_bringup_stops_everything_on_ctrl_c(procs: ProcessManager, tmp_path: Pat
     while time.monotonic() < deadline and "started" not in proc.output() \
             and "Ctrl-C stops" not in proc.output():
         time.sleep(0.2)
-    time.sleep(12.0)  # initialisation (5 s) and some navigation
+    # initialisation (5 s) and some navigation, with a GPS fix recorded: by condition
+    from ins_bag.info import bag_info
+
+    nav_log = tmp_path / "work" / "logs" / "strapdown_node.log"
+
+    def navigating_with_gps() -> bool:
+        if not nav_log.is_file() or "initialised" not in nav_log.read_text(errors="replace"):
+            return False
+        try:
+            counts = {t.topic: t.count for t in bag_info(bag).topics}
+        except Exception:  # the recorder is in the middle of a chunk: look again
+            return False
+        return counts.get("/gps/fix", 0) > 0 and counts.get("/ins/odom", 0) > 0
+
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and not navigating_with_gps():
+        time.sleep(0.5)
     children = _processes_with(marker)
     assert len(children) >= 5, proc.output()  # ins + recorder + 3 nodes
     os.kill(proc.pid, signal.SIGINT)  # what Ctrl-C sends to the foreground process
