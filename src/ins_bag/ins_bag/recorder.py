@@ -79,6 +79,8 @@ __all__ = ["RecordOptions", "RecorderNode", "add_arguments", "load_metadata_file
 _DEFAULT_EXCLUDED = ("/rosout", "/parameter_events")
 BOARD_CALIBRATION_TOPIC = "/imu/board_calibration"
 _PARAM_ATTEMPTS = 3
+#: How long a node's parameter services must have been ready before the recorder asks, s.
+_PARAM_SETTLE_S = 1.0
 #: Messages taken from one subscription per wake-up before the others get their turn.
 _DRAIN_MAX = 5000
 #: Pending messages that are written at once (else every 0.1 s tick).
@@ -195,6 +197,7 @@ class _ParamQuery:
     done: bool = False
     list_client: Any = None
     get_client: Any = None
+    ready_since: float | None = None  # when both services were first seen ready
 
 
 def _sub_qos(depth: int, reliable: bool, latched: bool) -> QoSProfile:
@@ -529,7 +532,7 @@ class RecorderNode(Node):
             if q.list_client is None:
                 q.list_client = self.create_client(ListParameters, f"{full}/list_parameters")
                 q.get_client = self.create_client(GetParameters, f"{full}/get_parameters")
-                q.started, q.requested = now, False
+                q.started, q.requested, q.ready_since = now, False, None
             if now - q.started >= self.opts.param_timeout_s:
                 # no services or no answer in time: count an attempt, start over next tick
                 q.attempts += 1
@@ -537,8 +540,14 @@ class RecorderNode(Node):
                 if q.attempts >= _PARAM_ATTEMPTS:
                     self.get_logger().info(f"{full}: no parameters (services do not answer)")
                 continue
-            if not q.requested and q.list_client.service_is_ready() and \
-                    q.get_client.service_is_ready():
+            ready = q.list_client.service_is_ready() and q.get_client.service_is_ready()
+            if ready and q.ready_since is None:
+                q.ready_since = now
+            # "ready" means the service has matched our request writer; its response writer
+            # may not have matched our reader yet (Fast DDS then drops the response and the
+            # node prints "failed to send response (timeout)"): give discovery a moment
+            if not q.requested and ready and q.ready_since is not None and \
+                    now - q.ready_since >= _PARAM_SETTLE_S:
                 q.requested = True
                 future = q.list_client.call_async(ListParameters.Request())
                 future.add_done_callback(lambda f, q=q: self._on_list(q, f))
