@@ -367,8 +367,9 @@ def _soak() -> Iterator[object]:
         yield Figure("imu/data_raw samples lost before strapdown_node (its /diagnostics)",
                      nav_lost, "samples", None, "", "0")
         for topic, n in gaps.items():
-            rep = int(meta.get(f"sequence_gaps:{topic}", 0)) + int(meta.get(f"lost_dds:{topic}",
-                                                                            0))
+            # a writer-dropped message is both a lost event and a gap: counted once
+            rep = max(int(meta.get(f"sequence_gaps:{topic}", 0)),
+                      int(meta.get(f"lost_dds:{topic}", 0)))
             # missing by stamps but not lost by the recorder: never published (upstream)
             yield Figure(f"{topic} missing by stamps", n, "messages", rep,
                          "of them lost by the recorder (reported)", "0")
