@@ -141,7 +141,8 @@ class StrapdownNode(Node):
                                                  self._on_gps_vel, reliable(50),
                                                  callback_group=data_group)
         self._imu_loss = InputLoss()  # samples that never reached the core (counted, reported)
-        self._imu_sub = self.create_subscription(Imu, "imu/data_raw", self._on_imu, sub_qos,
+        on_imu: Any = self._on_imu  # (bytes, message info): rclpy passes both to two arguments
+        self._imu_sub = self.create_subscription(Imu, "imu/data_raw", on_imu, sub_qos,
                                                  callback_group=data_group, raw=True,
                                                  event_callbacks=self._imu_loss.event_callbacks())
         self._temp_sub = self.create_subscription(
