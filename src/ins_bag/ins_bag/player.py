@@ -180,7 +180,9 @@ class PlayerNode(Node):
             if period and remaining > period:
                 # a /clock tick in a long gap
                 self._stop.wait(period / 1e9)
-                now = time.monotonic_ns()
+                # woken late (a loaded machine) past the next message: the tick stops at that
+                # message's time, or /clock would go back when the message's own tick follows
+                now = min(time.monotonic_ns(), deadline_ns)
                 self._publish_clock(bag_t0 + int((now - wall_t0) * self.opts.rate))
                 continue
             if remaining > 2_000_000:
