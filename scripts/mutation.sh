@@ -32,7 +32,7 @@ gps_nmea|src/ins_gps_bridge/ins_gps_bridge/nmea.py|*|tests/gps/test_nmea_interpr
 bag_writer|src/ins_bag/ins_bag/writer.py|*|tests/bag/test_bag_io.py tests/bag/test_write_many.py tests/bag/test_writer_flush.py
 bag_reader|src/ins_bag/ins_bag/reader.py|*|tests/bag/test_bag_io.py tests/bag/test_write_many.py
 bag_recover|src/ins_bag/ins_bag/recover.py|*|tests/bag/test_bag_io.py
-daq_board|src/ins_daq_driver/ins_daq_driver/board.py|*|tests/daq/test_board.py
+daq_board|src/ins_daq_driver/ins_daq_driver/board.py|*|tests/daq/test_board.py tests/daq/test_board_file_gaps.py
 daq_sim_source|src/ins_daq_driver/ins_daq_driver/sim_source.py|*|tests/daq/test_sim.py tests/daq/test_source_contract.py
 daq_nidaqmx_source|src/ins_daq_driver/ins_daq_driver/nidaqmx_source.py|*|tests/daq/test_source_contract.py
 "
