@@ -386,9 +386,9 @@ DRIFT_CONFIGS = {
     "same, righting c_reg_phi 1.0 / c_reg_omega 0.25": {
         "mechanisation": "quaternion", "righting": True, "compensation": True,
         "c_reg_phi": 1.0, "c_reg_omega": 0.25},
-    # config/strapdown_node.yaml as it is (no preset): zero-velocity updates, rest-gated
+    # config/strapdown_node.yaml as it is (no preset): zero-velocity updates, innovation-gated
     # righting, the filter; no GPS in this static run.
-    "config/ defaults (ZUPT, rest-gated righting; no GPS)": {"_aided": True},
+    "config/ defaults (ZUPT, innovation-gated righting; no GPS)": {"_aided": True},
 }
 
 

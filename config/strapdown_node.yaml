@@ -104,6 +104,9 @@
     accel_bias_walk: 0.0001
     # Gyro zero-offset random walk, rad/s/√s, range 0 .. 1.
     gyro_bias_walk: 0.0001
+    # Gyro relative scale-factor uncertainty (1σ, a state of the filter: with GPS it is
+    # estimated), fraction, range 0 .. 0.5 (ENC03 data sheet ±5 %, ENV05 ±2 %: the larger).
+    gyro_scale_stddev: 0.05
     # Initial bank/pitch uncertainty (assume_level: how flat the board is), degrees, 0 .. 90.
     init_tilt_stddev_deg: 1.0
     # Initial heading uncertainty, degrees, range 0 .. 180.
@@ -117,10 +120,16 @@
     # Zero-velocity and zero-angular-rate updates whenever the rest detector fires (with or
     # without GPS). bool.
     zupt: true
-    # What holds the righting loop off: "rest" (only while the rest detector says the board is
-    # still: a vehicle that accelerates keeps its attitude) or "accel" (the paper's gate on
-    # | |f| - g | and |ω| alone; the preset config/presets/paper.yaml).
-    righting_gate: rest
+    # What holds the righting loop off: "innovation" (| |f| - g | as the paper's, no rate gate,
+    # and the measured vertical within righting_innovation_gate_deg of the estimated one, or
+    # the rest detector says rest: works while the board turns about a fixed point, refuses a
+    # vehicle's acceleration), "rest" (only while the rest detector says the board is still)
+    # or "accel" (the paper's gate on | |f| - g | and |ω| alone; presets/paper_*.yaml).
+    righting_gate: innovation
+    # righting_gate innovation: largest angle between the measured and the estimated vertical,
+    # degrees, range 0.1 .. 30 (widens to 3 σ of the tilt, at most 3×; 2 m/s² of horizontal
+    # acceleration is 11.5°).
+    righting_innovation_gate_deg: 2.0
     # Rest-detector step and state-snapshot interval (delayed GPS updates roll back to a
     # snapshot and re-navigate), s, range 0.01 .. 1.
     aiding_step_s: 0.1
@@ -135,6 +144,9 @@
     # Rest: largest estimated speed, m/s, range 0 .. 10 (a car at constant speed on a smooth
     # road is as quiet as a board on a table).
     rest_max_speed_m_s: 0.5
+    # Rest: largest mean corrected rotation rate over the window, rad/s, range 0 .. 1 (a
+    # turntable at a constant 30 °/s is as quiet as a board at rest, but turning).
+    rest_max_rate_rad_s: 0.05
     # Zero-velocity update standard deviation, m/s, range 1e-4 .. 10.
     zupt_sigma_m_s: 0.02
     # Zero-rate update standard deviation, rad/s, range 1e-5 .. 1 (½ ADC step ≈ 0.0016).

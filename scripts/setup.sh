@@ -86,6 +86,9 @@ if [ "$(cat ros2_ws/.build-stamp 2>/dev/null)" != "$src_hash" ] || [ ! -f ros2_w
     # Compile the navigation loop once now (numba writes its cache next to the module), so
     # the first strapdown_node or ins replay does not spend ~30 s compiling while it starts.
     log "compiling the navigation loop (numba cache)"
+    # numba invalidates a cached function only when its own file changes, not when a function
+    # it calls (righting.py, errors_model.py, ...) does: start from an empty cache.
+    rm -f src/ins_nav_core/ins_nav_core/__pycache__/*.nbi src/ins_nav_core/ins_nav_core/__pycache__/*.nbc
     (
         # shellcheck disable=SC1091
         source scripts/env.sh >/dev/null

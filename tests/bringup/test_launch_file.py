@@ -32,7 +32,8 @@ def test_launch_file_names_only_what_exists() -> None:
         pkg = ast.literal_eval(_kw(call, "package"))  # type: ignore[arg-type]
         exe = ast.literal_eval(_kw(call, "executable"))  # type: ignore[arg-type]
         setup = (repo_root() / "src" / pkg / "setup.py").read_text()
-        assert re.search(rf'"{exe} = {pkg}\.', setup), f"{pkg} has no executable {exe}"
+        # console scripts go through ins_common.ros.entry (signals handled from the first moment)
+        assert re.search(rf'"{exe} = [\w.]+:\w+"', setup), f"{pkg} has no executable {exe}"
         seen.add(exe)
         params = _kw(call, "parameters")
         assert isinstance(params, ast.List)
@@ -49,5 +50,5 @@ def test_launch_file_names_only_what_exists() -> None:
     assert seen == {"daq_node", "gps_node", "strapdown_node"}
     # The recorder is the `ins` program of this package.
     setup = (repo_root() / "src" / "ins_bringup" / "setup.py").read_text()
-    assert '"ins = ins_bringup.cli:main"' in setup
+    assert '"ins = ins_common.ros.entry:ins"' in setup  # which runs ins_bringup.cli
     assert "share/\" + PACKAGE + \"/launch\"" in setup

@@ -33,7 +33,7 @@ def test_replay_applies_the_preset_before_params_and_set() -> None:
     assert load_params(None, ["righting=true"], "paper_unregulated")["righting"] is True
     # the defaults are not a paper mode
     d = load_params(None, [])
-    assert d["righting_gate"] == "rest" and d["zupt"] is True
+    assert d["righting_gate"] == "innovation" and d["zupt"] is True
 
 
 def test_an_unknown_preset_is_one_clear_error() -> None:

@@ -45,3 +45,21 @@ def test_loop_repeats_the_solution_with_compensation() -> None:
     two, core = _run(loops=2)
     assert core.counters.resets_backwards == 1 and core.counters.temperature_rejected == 0
     assert np.array_equal(two[:len(one)], one) and np.array_equal(two[len(one):], one)
+
+
+def test_a_slow_regular_temperature_stream_holds_no_sample_back() -> None:
+    """imu/temperature at 5 Hz (daq_node's default), each sent before the IMU sample of its
+    stamp: once the stream's step is known, every IMU sample before the next expected
+    temperature stamp is ready (nothing waits for temperature_sync_wait_s); a sample at or after
+    it waits for that temperature."""
+    core = NavCore(make_config(), compensation())
+    step = 200_000_000
+    imu_t = np.arange(0, 3 * step, 10_000_000, dtype=np.int64)  # 100 Hz over 0.6 s
+    core.add_temperature(0, 25.0)
+    assert core.temperature_ready_count(imu_t) == 1  # step unknown yet: only t ≤ newest
+    core.add_temperature(step, 25.0)
+    core.add_temperature(2 * step, 25.0)
+    ready = core.temperature_ready_count(imu_t)
+    assert ready == int(np.searchsorted(imu_t, 3 * step))  # all before the next one (0.6 s)
+    later = np.array([3 * step, 3 * step + 10_000_000], dtype=np.int64)
+    assert core.temperature_ready_count(later) == 0

@@ -187,14 +187,14 @@ def _run(args: argparse.Namespace, opts: bringup.BringupOptions, bag: Path, init
     return 0
 
 
-# Configurations replayed offline over the recorded IMU data (label, file name, --set items).
-# The paper's modes use the preset config/presets/paper.yaml (righting gated by | |f| - g |
-# only, no zero-velocity updates, GPS not fused).
-_PAPER = ["righting_gate=accel", "zupt=false", "gps_aiding=false"]
+# Configurations replayed offline over the recorded IMU data (label, file name, ins replay
+# options). The paper's modes are the presets config/presets/paper_*.yaml (righting gated by
+# | |f| - g | and |ω| only, no zero-velocity updates, GPS not fused).
 REPLAYS: list[tuple[str, str, list[str]]] = [
-    ("paper preset, righting off (unregulated)", "unregulated", [*_PAPER, "righting=false"]),
-    ("paper preset, righting on (regulated)", "regulated", _PAPER),
-    ("defaults without GPS (ZUPT, NHC, rest-gated righting)", "no_gps", ["gps_aiding=false"]),
+    ("preset paper_unregulated (righting off)", "unregulated", ["--preset", "paper_unregulated"]),
+    ("preset paper_regulated (righting on)", "regulated", ["--preset", "paper_regulated"]),
+    ("defaults without GPS (ZUPT, NHC, innovation-gated righting)", "no_gps",
+     ["--set", "gps_aiding=false"]),
 ]
 
 
@@ -202,8 +202,7 @@ def _replay(bag: Path, out_bag: Path, sets: list[str], stop: StopSignals) -> boo
     """Run ``ins replay``; False when a stop was requested meanwhile (the child is stopped)."""
     cmd = [str(executable_path("ins_bringup", "ins")), "replay", str(bag), "-o", str(out_bag),
            "--overwrite", "--progress", "never"]
-    for s in sets:
-        cmd += ["--set", s]
+    cmd += sets
     with subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                           text=True, start_new_session=True) as child:
         stop.on_stop(lambda: _signal_group(child.pid))

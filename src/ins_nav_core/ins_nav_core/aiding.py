@@ -1,7 +1,7 @@
 """GPS-aided navigation: a loosely coupled, closed-loop error-state Kalman filter (pure).
 
-The filter runs on the 15 error states the core already propagates
-(:mod:`ins_nav_core.errors_model`: δp, δv, φ, δb_a, δb_g, true − estimated); each update's
+The filter runs on the 18 error states the core already propagates
+(:mod:`ins_nav_core.errors_model`: δp, δv, φ, δb_a, δb_g, δs_g, true − estimated); each update's
 correction is fed back into the solution and the sensor offsets at once
 (:func:`ins_nav_core.step.apply_correction`) and the error state restarts at zero.
 
@@ -9,15 +9,17 @@ Measurements (all at their own stamp):
 
 - **GPS position** (``gps/fix``): WGS-84 geodetic → ENU of the datum; h(x) = p + v·Δt + C_nb·l
   (l = antenna lever arm in ``imu_link``, Δt from the last sample to the fix), so
-  H = [I, Δt·I, −[(C_nb·l)×], 0, 0]; R from the message (DIAGONAL_KNOWN, KNOWN, APPROXIMATED as
+  H = [I, Δt·I, −[(C_nb·l)×], 0, 0, 0]; R from the message (DIAGONAL_KNOWN, KNOWN, APPROXIMATED as
   given; UNKNOWN → ``gps_unknown_sigma_m``).
-- **GPS velocity** (``gps/vel``, ENU): H = [0, I, 0, 0, 0], R from the message.
+- **GPS velocity** (``gps/vel``, ENU): H = [0, I, 0, 0, 0, 0], R from the message.
 - **Zero velocity and zero angular rate** (ZUPT/ZARU) when the rest detector fires: the
   standard deviations of the raw accelerometers and gyros over ``rest_window_s`` are below their
-  thresholds and the estimated speed below ``rest_max_speed_m_s`` (a car at constant speed on a
-  smooth road is quiet too). ZARU: the corrected rate at rest is the gyro offset error
-  (y = ω̂ = δb_g, H = [0, 0, 0, 0, I]). With ``righting_gate: rest`` the righting loop is held off
-  unless the detector says rest (motion is no longer taken for tilt).
+  thresholds, the mean corrected rate below ``rest_max_rate_rad_s`` (a turntable at constant
+  rate is quiet too) and the estimated speed below ``rest_max_speed_m_s`` (a car at constant
+  speed on a smooth road is quiet too). ZARU: the corrected rate at rest is the gyro offset
+  error (y = ω̂ = δb_g, H = [0, 0, 0, 0, I, 0]). With ``righting_gate: rest`` the righting loop
+  is held off unless the detector says rest (motion is no longer taken for tilt); with
+  ``innovation`` (the default) the detector's rest also opens the loop's innovation gate.
 - **Coarse heading from the GPS course** at the first motion above ``heading_min_speed_m_s``
   (the forward axis is taken along the ground track): the attitude is turned about the
   vertical by the difference, so a wrong ``initial_heading_deg`` (even by 180°) is fixed; the
@@ -63,6 +65,7 @@ from ins_nav_core.aiding_types import (
     GpsFix,
     GpsVelocity,
 )
+from ins_nav_core.errors_model import N_ERR
 from ins_nav_core.step import filter_update
 
 if TYPE_CHECKING:
@@ -271,15 +274,20 @@ class Aiding(GpsUpdates, StateHistory):
         var = np.maximum(tot[7:13] / n - mean * mean, 0.0)
         sa = math.sqrt(float(var[0:3].sum()))
         sw = math.sqrt(float(var[3:6].sum()))
-        speed = float(np.linalg.norm(self.core._st[0]["vel_enu_m_s"]))
+        s = self.core._st[0]
+        speed = float(np.linalg.norm(s["vel_enu_m_s"]))
+        use_k = s["comp_on"] != 0.0 and s["has_temp"] != 0
+        k = s["comp"][3:6] if use_k else 0.0
+        rate = float(np.linalg.norm(mean[3:6] - s["gyro_bias_rad_s"] - k))
         return (sa < self.config.rest_accel_stddev_m_s2
                 and sw < self.config.rest_rate_stddev_rad_s
-                and speed < self.config.rest_max_speed_m_s)
+                and speed < self.config.rest_max_speed_m_s
+                and rate < self.config.rest_max_rate_rad_s)
 
     def _set_allowed(self) -> None:
         s = self.core._st[0]
         s["righting_allowed"] = 1.0 if (self.config.righting_gate == "accel"
-                                        or self.dyn.at_rest) else 0.0
+                                        or self.dyn.at_rest) else 0.0  # rest, innovation
 
     def _zupt(self) -> None:
         core, cfg, d = self.core, self.config, self.dyn
@@ -289,7 +297,7 @@ class Aiding(GpsUpdates, StateHistory):
         use_k = s["comp_on"] != 0.0 and s["has_temp"] != 0
         k = s["comp"][3:6] if use_k else np.zeros(3)
         w_hat = mean_rate - s["gyro_bias_rad_s"] - k - s["righting_bias_rad_s"]
-        H = np.zeros((6, 15))
+        H = np.zeros((6, N_ERR))
         H[0:3, 3:6] = np.eye(3)
         H[3:6, 12:15] = np.eye(3)
         r = np.concatenate([-s["vel_enu_m_s"], w_hat])
@@ -306,7 +314,7 @@ class Aiding(GpsUpdates, StateHistory):
         if float(np.linalg.norm(v)) < self.config.nhc_min_speed_m_s:
             return
         ct = s["c_nb"].reshape(3, 3).T
-        H = np.zeros((2, 15))
+        H = np.zeros((2, N_ERR))
         H[:, 3:6] = ct[1:3]
         H[:, 6:9] = (ct @ skew(v))[1:3]
         r = -(ct @ v)[1:3]
@@ -353,5 +361,6 @@ class Aiding(GpsUpdates, StateHistory):
             "datum": self.datum,
             "accel_bias_m_s2": tuple(round(float(b), 5) for b in s["accel_bias_m_s2"]),
             "gyro_bias_rad_s": tuple(round(float(b), 6) for b in s["gyro_bias_rad_s"]),
+            "gyro_scale": tuple(round(float(b), 5) for b in s["gyro_scale"]),
             **{f"gps_{k}": v for k, v in vars(c).items()},
         }

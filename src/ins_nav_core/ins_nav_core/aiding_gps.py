@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ins_nav_core.aiding_types import COV_KNOWN, COV_UNKNOWN, GpsFix, GpsVelocity
+from ins_nav_core.errors_model import N_ERR
 from ins_nav_core.step import rotate_heading
 from ins_sim.geodesy import geodetic_to_enu
 
@@ -60,7 +61,7 @@ class GpsUpdates:
             self.datum = (float(lat), float(lon), float(alt))
         z = geodetic_to_enu(fix.lat_deg, fix.lon_deg, fix.alt_m, self.datum)
         cov = self._fix_cov(fix)
-        H = np.zeros((3, 15))
+        H = np.zeros((3, N_ERR))
         H[:, 0:3] = np.eye(3)
         H[:, 3:6] = dt * np.eye(3)
         H[:, 6:9] = -skew(cl)
@@ -87,7 +88,7 @@ class GpsUpdates:
         cov = np.asarray(vel.cov_m2_s2, dtype=np.float64).reshape(3, 3)
         if self.config.heading_from_course and not self.dyn.heading_aligned:
             self._align_heading(v, cov)
-        H = np.zeros((3, 15))
+        H = np.zeros((3, N_ERR))
         H[:, 3:6] = np.eye(3)
         if self._update(H, v - s["vel_enu_m_s"], cov, gate=True):
             self.dyn.vel_rejections_in_row = 0

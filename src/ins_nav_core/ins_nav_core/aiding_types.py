@@ -21,12 +21,13 @@ STATUS_NO_FIX = -1
 class AidingConfig:
     gps_aiding: bool = True
     zupt: bool = True
-    righting_gate: str = "rest"  # "rest" or "accel" (the paper's)
+    righting_gate: str = "innovation"  # "innovation", "rest" or "accel" (the paper's)
     step_s: float = 0.1
     rest_window_s: float = 0.5
     rest_accel_stddev_m_s2: float = 0.1
     rest_rate_stddev_rad_s: float = 0.01
     rest_max_speed_m_s: float = 0.5
+    rest_max_rate_rad_s: float = 0.05
     zupt_sigma_m_s: float = 0.02
     zaru_sigma_rad_s: float = 0.002
     gps_gate_chi2: float = 16.3
@@ -45,7 +46,7 @@ class AidingConfig:
     @property
     def active(self) -> bool:
         """Whether anything here runs (else the core is the paper's pure strapdown)."""
-        return self.gps_aiding or self.zupt or self.righting_gate == "rest"
+        return self.gps_aiding or self.zupt or self.righting_gate != "accel"
 
 
 @dataclass(frozen=True, slots=True)

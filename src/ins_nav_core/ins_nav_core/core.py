@@ -23,13 +23,13 @@ Per IMU sample, in the order of the paper's 'Espresso' data flow (Appendix A, §
 7. every ``covariance_interval_s``, the error covariance (:mod:`ins_nav_core.errors_model`).
 
 Aiding: :class:`NavCore` keeps the whole-state solution (p_n, v_n, attitude, sensor offsets,
-rate-drift estimate) and an :class:`ErrorModel` over the 15-element error state; an aiding
+rate-drift estimate) and an :class:`ErrorModel` over the 18-element error state; an aiding
 update (GPS, zero velocity; :mod:`ins_nav_core.aiding`) computes an error-state correction with
 ``ErrorModel.update`` and feeds it back with :meth:`NavCore.apply_correction`, without touching
 the mechanisation.
 
 One pipeline, one step: the solution is one :data:`ins_nav_core.state.NAV_STATE` record and
-the covariance one 15×15 array; steps 2–7 are :func:`ins_nav_core.step.nav_step`, run for
+the covariance one 18×18 array; steps 2–7 are :func:`ins_nav_core.step.nav_step`, run for
 every navigating sample by the compiled :func:`ins_nav_core.step.navigate_block`. This class
 does the decisions around it (step 1, initialisation, temperatures by stamp, services).
 :meth:`NavCore.add_imu` takes one sample, :meth:`NavCore.add_imu_block` arrays of samples (the
@@ -54,7 +54,7 @@ from ins_nav_core.alignment import AlignmentResult, AlignmentWindow
 from ins_nav_core.attitude import Mat3, quat_to_matrix
 from ins_nav_core.blocks import NavBlock, NavCounters, NavOutput
 from ins_nav_core.compensation import CompensationModel, TemperatureReference, TemperatureTracker
-from ins_nav_core.errors_model import ErrorModel
+from ins_nav_core.errors_model import N_ERR, ErrorModel
 from ins_nav_core.mechanisation import Mechanisation, make_mechanisation
 from ins_nav_core.params import NavConfig
 from ins_nav_core.righting import Righting
@@ -81,6 +81,7 @@ def _config_record(config: NavConfig, psi0: float) -> NDArray[np.void]:
     c["righting_rate_gate_rad_s"] = rc.rate_gate_rad_s
     c["righting_holdoff_s"] = rc.holdoff_s
     c["righting_max_bias_rad_s"] = rc.max_bias_rad_s
+    c["righting_innovation_rad"] = rc.innovation_gate_rad
     c["gap_threshold_s"] = config.gap_threshold_s
     c["plausible_accel_m_s2"] = config.plausible_accel_m_s2
     c["plausible_rate_rad_s"] = config.plausible_rate_rad_s
@@ -89,6 +90,8 @@ def _config_record(config: NavConfig, psi0: float) -> NDArray[np.void]:
     c["cos_singular_pitch"] = math.cos(math.radians(config.singular_pitch_deg))
     c["psi0_rad"] = psi0
     c["quaternion"] = 0.0 if config.mechanisation == "euler" else 1.0
+    # the gyro scale factors are estimated only with GPS (considered otherwise)
+    c["n_estimated"] = float(N_ERR if config.aiding.gps_aiding else N_ERR - 3)
     c["accel_noise_density"], c["gyro_noise_density"] = (ec.accel_noise_density,
                                                          ec.gyro_noise_density)
     c["accel_bias_stddev_m_s2"] = ec.accel_bias_stddev_m_s2
@@ -357,11 +360,12 @@ class NavCore(TemperatureInputs):
     def _clear_solution(self) -> None:
         s = self._st[0]
         for name in ("pos_enu_m", "vel_enu_m_s", "accel_prev_enu_m_s2", "rate_prev_b_rad_s",
-                     "accel_bias_m_s2", "gyro_bias_rad_s", "comp", "cov"):
+                     "accel_bias_m_s2", "gyro_bias_rad_s", "gyro_scale", "comp", "cov"):
             s[name] = 0.0
         s["comp_on"] = 0.0
         s["cov_dt_s"] = 0.0
         s["cov_fdt_enu"] = 0.0
+        s["cov_wdt_b"] = 0.0
         s["has_cov"] = 0.0
         self._comp_ref = None
         self.righting.reset()
@@ -439,6 +443,7 @@ class NavCore(TemperatureInputs):
             "righting_active": self.righting.active,
             "rate_drift_estimate_rad_s": tuple(round(b, 6) for b in self.righting.bias_rad_s),
             "near_singularity": self.mech.near_singularity,
+            "singularity_events": int(self._st[0]["singularity_events"]),
             "temperature_compensation": self.compensating,
             "samples": c.samples,
             "outputs": c.outputs,

@@ -1,14 +1,18 @@
 """Error-state covariance of the strapdown solution (pure; no rclpy).
 
-The 15-element error state, true minus estimated, with the attitude error φ defined in the
+The 18-element error state, true minus estimated, with the attitude error φ defined in the
 navigation frame (C_nb,true = (I + [φ×])·C_nb,est):
 
-    x = (δp_n [0:3], δv_n [3:6], φ_n [6:9], δb_a [9:12], δb_g [12:15])
+    x = (δp_n [0:3], δv_n [3:6], φ_n [6:9], δb_a [9:12], δb_g [12:15], δs_g [15:18])
 
     δṗ = δv
     δv̇ = −[f_n×]·φ − C_nb·δb_a + accelerometer noise
-    φ̇  = −C_nb·δb_g + gyro noise
-    δḃ = random walk
+    φ̇  = −C_nb·(δb_g + diag(ω_b)·δs_g) + gyro noise
+    δḃ = random walk,  δṡ = 0
+
+δs_g are the gyros' relative scale-factor errors (ω_meas = (1 + s)·ω + b): on a turntable or a
+board that gyrates they, not the offsets, are what tilts and turns the solution (ENC03 ±5 %), so
+a covariance without them is overconfident exactly there; with GPS they become observable.
 
 This is the propagation a GPS-aided error-state Kalman filter and zero-velocity updates need;
 :meth:`ErrorModel.update` is the generic measurement update (Joseph form) they will call. The
@@ -35,11 +39,13 @@ from numba.extending import register_jitable
 from numpy.typing import NDArray
 
 __all__ = [
-    "ErrorModel", "ErrorModelConfig", "kalman_update", "propagate",
+    "N_ERR", "ErrorModel", "ErrorModelConfig", "kalman_update", "propagate",
     "publish_covariance",
 ]
 
 Array = NDArray[np.float64]
+
+N_ERR = 18  #: size of the error state
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,6 +60,7 @@ class ErrorModelConfig:
     init_heading_stddev_rad: float = math.radians(5.0)
     init_pos_stddev_m: float = 0.01
     init_vel_stddev_m_s: float = 0.01
+    gyro_scale_stddev: float = 0.05  # relative scale-factor error of the gyros (ENC03 ±5 %)
 
 
 @register_jitable
@@ -69,9 +76,10 @@ def _matmul(a: Any, b: Any, out: Any) -> None:
 
 @register_jitable
 def propagate(P: Any, c: Any, fnx: float, fny: float, fnz: float, dt: float,
-              cfg: Any, loop_gain: float = 0.0, loop_var: float = 0.0) -> None:
+              cfg: Any, loop_gain: float = 0.0, loop_var: float = 0.0, wx: float = 0.0,
+              wy: float = 0.0, wz: float = 0.0) -> None:
     """``P ← Φ·P·Φᵀ + Q·dt`` in place (``c`` = C_nb row-major, ``f_n`` the specific force in
-    ENU, ``cfg`` a NAV_CONFIG record for the noise figures).
+    ENU, ``ω`` the corrected body rate, ``cfg`` a NAV_CONFIG record for the noise figures).
 
     ``loop_gain`` > 0: the righting loop pulled (gain c_reg_phi, averaged over ``dt``). It drives
     the tilt toward the offset-corrected accelerometers' vertical, so the tilt error φ_e, φ_n
@@ -83,12 +91,15 @@ def propagate(P: Any, c: Any, fnx: float, fny: float, fnz: float, dt: float,
     """
     if dt <= 0.0:
         return
-    F = np.zeros((15, 15))
+    n = N_ERR
+    F = np.zeros((n, n))
+    w = (wx, wy, wz)
     for i in range(3):
         F[i, 3 + i] = 1.0
         for j in range(3):
             F[3 + i, 9 + j] = -c[3 * i + j]
             F[6 + i, 12 + j] = -c[3 * i + j]
+            F[6 + i, 15 + j] = -c[3 * i + j] * w[j]
     F[3, 7], F[3, 8] = fnz, -fny  # −[f_n×]
     F[4, 6], F[4, 8] = -fnz, fnx
     F[5, 6], F[5, 7] = fny, -fnx
@@ -97,15 +108,15 @@ def propagate(P: Any, c: Any, fnx: float, fny: float, fnz: float, dt: float,
         for j in range(6, 12):
             F[6, j] += k * F[4, j]
             F[7, j] -= k * F[3, j]
-    FF = np.empty((15, 15))
+    FF = np.empty((n, n))
     _matmul(F, F, FF)
-    Phi = np.empty((15, 15))
-    for i in range(15):
-        for j in range(15):
+    Phi = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
             Phi[i, j] = (1.0 if i == j else 0.0) + F[i, j] * dt + 0.5 * FF[i, j] * dt * dt
-    T = np.empty((15, 15))
+    T = np.empty((n, n))
     _matmul(Phi, P, T)
-    Q = np.empty((15, 15))
+    Q = np.empty((n, n))
     PhiT = Phi.T.copy()
     _matmul(T, PhiT, Q)
     an2, gn2 = cfg["accel_noise_density"] ** 2, cfg["gyro_noise_density"] ** 2
@@ -117,8 +128,8 @@ def propagate(P: Any, c: Any, fnx: float, fny: float, fnz: float, dt: float,
         Q[12 + i, 12 + i] += gw2 * dt
     Q[6, 6] += loop_var * dt
     Q[7, 7] += loop_var * dt
-    for i in range(15):
-        for j in range(15):
+    for i in range(n):
+        for j in range(n):
             P[i, j] = 0.5 * (Q[i, j] + Q[j, i])
 
 
@@ -155,38 +166,47 @@ def publish_covariance(out: Any, P: Any, c: Any, rate_var: float, accel_var: flo
 
 
 @register_jitable
-def kalman_update(P: Any, H: Any, r: Any, R: Any) -> Any:
+def kalman_update(P: Any, H: Any, r: Any, R: Any, n_estimated: int = N_ERR) -> Any:
     """Kalman update of ``P`` in place (Joseph form); returns the error-state correction K·r.
 
-    ``H`` (m, 15), ``r`` (m,) the residual z − h(x̂), ``R`` (m, m) the measurement covariance.
+    States from ``n_estimated`` on are *considered* (Schmidt-Kalman): their gain is zero, so
+    they are never corrected, but their uncertainty still widens the others' (the Joseph form
+    holds for any gain). The gyro scale factors are considered without GPS: a zero-velocity
+    update or the non-holonomic constraint cannot tell them from an attitude error.
+
+    ``H`` (m, N_ERR), ``r`` (m,) the residual z − h(x̂), ``R`` (m, m) the measurement covariance.
     """
     m = H.shape[0]
-    PHt = np.empty((15, m))
+    n = P.shape[0]
+    PHt = np.empty((n, m))
     _matmul(P, H.T.copy(), PHt)
     S = np.empty((m, m))
     _matmul(H, PHt, S)
     for i in range(m):
         for j in range(m):
             S[i, j] += R[i, j]
-    K = np.linalg.solve(S, PHt.T.copy()).T.copy()  # (15, m)
-    A = np.empty((15, 15))
+    K = np.linalg.solve(S, PHt.T.copy()).T.copy()  # (n, m)
+    for i in range(n_estimated, n):  # consider states (Schmidt): kept in P, never corrected
+        for j in range(m):
+            K[i, j] = 0.0
+    A = np.empty((n, n))
     _matmul(K, H, A)
-    for i in range(15):
-        for j in range(15):
+    for i in range(n):
+        for j in range(n):
             A[i, j] = (1.0 if i == j else 0.0) - A[i, j]
-    T = np.empty((15, 15))
+    T = np.empty((n, n))
     _matmul(A, P, T)
-    P1 = np.empty((15, 15))
+    P1 = np.empty((n, n))
     _matmul(T, A.T.copy(), P1)
-    KR = np.empty((15, m))
+    KR = np.empty((n, m))
     _matmul(K, R, KR)
-    KRK = np.empty((15, 15))
+    KRK = np.empty((n, n))
     _matmul(KR, K.T.copy(), KRK)
-    for i in range(15):
-        for j in range(15):
+    for i in range(n):
+        for j in range(n):
             P[i, j] = 0.5 * (P1[i, j] + KRK[i, j] + P1[j, i] + KRK[j, i])
-    dx = np.zeros(15)
-    for i in range(15):
+    dx = np.zeros(n)
+    for i in range(n):
         acc = 0.0
         for j in range(m):
             acc += K[i, j] * r[j]
@@ -195,11 +215,11 @@ def kalman_update(P: Any, H: Any, r: Any, R: Any) -> Any:
 
 
 class ErrorModel:
-    """The 15×15 error covariance ``P`` and its initial value."""
+    """The N_ERR × N_ERR error covariance ``P`` and its initial value."""
 
     def __init__(self, config: ErrorModelConfig) -> None:
         self.config = config
-        self.P: Array = np.zeros((15, 15))
+        self.P: Array = np.zeros((N_ERR, N_ERR))
         self.reset()
 
     def reset(self) -> None:
@@ -211,6 +231,7 @@ class ErrorModel:
              c.init_heading_stddev_rad ** 2],
             np.full(3, c.accel_bias_stddev_m_s2 ** 2),
             np.full(3, c.gyro_bias_stddev_rad_s ** 2),
+            np.full(3, c.gyro_scale_stddev ** 2),
         ])
         self.P[:] = np.diag(d)  # in place: the compiled loop holds this array
 
@@ -222,7 +243,7 @@ class ErrorModel:
         explain together, −[f_n×]·φ − C_nb·δb_a, is exact at rest (f_n = g·up)."""
         c = np.asarray(c_nb, dtype=np.float64).reshape(3, 3)
         g = gravity_m_s2
-        J = np.zeros((15, 2))
+        J = np.zeros((N_ERR, 2))
         J[6, 0] = J[7, 1] = 1.0
         J[9:12, 0] = -c.T @ np.array([0.0, g, 0.0])  # δb_a = −C_nbᵀ·[f_n×]·φ
         J[9:12, 1] = -c.T @ np.array([-g, 0.0, 0.0])

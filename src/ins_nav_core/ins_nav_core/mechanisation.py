@@ -61,6 +61,8 @@ def euler_step(s: Any, cos_limit: float, psi0: float, wx: float, wy: float, wz: 
     e = s["euler_rad"]
     a, b, g = e[0], e[1], e[2]
     if abs(math.cos(b)) < cos_limit:
+        if s["near_singularity"] == 0.0:
+            s["singularity_events"] += 1  # latched: a fast pass is not missed by a 1 Hz status
         s["near_singularity"] = 1.0
         q = quat_integrate(euler_to_quat(a, b, g, 0.0), wx, wy, wz, dt)
         a, b, g = matrix_to_euler(quat_to_matrix(q), 0.0)

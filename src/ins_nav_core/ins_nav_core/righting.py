@@ -18,10 +18,15 @@ c_reg_omega = c_reg_phi²/4).
 The loop assumes the board is not accelerating. It is gated off (the rate drift estimate is
 frozen, no pull) while |‖f‖ − g| > ``accel_gate_m_s2`` or ‖ω‖ > ``rate_gate_rad_s``, and for
 ``holdoff_s`` after either condition ends. While gated, the attitude follows the gyros alone.
-With ``righting_gate: rest`` (the default) the loop is also held off unless the rest detector of
+With ``righting_gate: rest`` the loop is also held off unless the rest detector of
 :mod:`ins_nav_core.aiding` says the board is still (``righting_allowed`` of the state): a
 vehicle accelerating forward changes ‖f‖ by only √(a² + g²) − g (0.2 m/s² for 2 m/s²), under
-the gate, and would otherwise be taken for a tilt. ``righting_gate: accel`` is the paper's.
+the gate, and would otherwise be taken for a tilt. ``righting_gate: innovation`` (the default)
+keeps the loop working while the board turns about a fixed point, as an AHRS does: no rate
+gate; instead the measured vertical must lie within ``righting_innovation_gate_deg`` of the
+estimated one (wider while the tilt is uncertain), or the rest detector says rest — a forward
+acceleration of 2 m/s² tilts the measured vertical by 11° and is refused. ``righting_gate:
+accel`` is the paper's.
 
 :func:`correction` is the loop, written once on a :data:`ins_nav_core.state.NAV_STATE` record
 and a :data:`~ins_nav_core.state.NAV_CONFIG` record and compiled into the navigation loop;
@@ -48,6 +53,7 @@ class RightingConfig:
     holdoff_s: float = 0.5
     gravity_m_s2: float = 9.80665
     max_bias_rad_s: float = 0.1
+    innovation_gate_rad: float = 0.0  # > 0: righting_gate innovation (no rate gate)
 
 
 @register_jitable
@@ -60,10 +66,15 @@ def correction(s: Any, cfg: Any, fx: float, fy: float, fz: float, wx: float, wy:
         return -b[0], -b[1], -b[2]
     g = cfg["gravity_m_s2"]
     norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-    rg = cfg["righting_rate_gate_rad_s"]
-    quiet = (abs(norm - g) <= cfg["righting_accel_gate_m_s2"]
-             and wx * wx + wy * wy + wz * wz <= rg * rg and norm > 0.0
-             and s["righting_allowed"] != 0.0)
+    quiet = abs(norm - g) <= cfg["righting_accel_gate_m_s2"] and norm > 0.0
+    inn = cfg["righting_innovation_rad"]
+    if inn > 0.0:  # righting_gate: innovation
+        quiet = quiet and (s["righting_allowed"] != 0.0
+                           or _innovation_ok(s, fx / norm, fy / norm, fz / norm, inn))
+    else:
+        rg = cfg["righting_rate_gate_rad_s"]
+        quiet = (quiet and wx * wx + wy * wy + wz * wz <= rg * rg
+                 and s["righting_allowed"] != 0.0)
     if not quiet:
         s["righting_holdoff_s"] = cfg["righting_holdoff_s"]
     elif s["righting_holdoff_s"] > 0.0:
@@ -77,7 +88,12 @@ def correction(s: Any, cfg: Any, fx: float, fy: float, fz: float, wx: float, wy:
     inv = 1.0 / norm
     mx, my, mz = fx * inv, fy * inv, fz * inv
     c = s["c_nb"]
-    ux, uy, uz = c[6], c[7], c[8]  # estimated up in body axes (third row of C_nb)
+    # Estimated up in body axes at this sample: the third row of C_nb (the previous sample's
+    # attitude) carried over this sample's rotation, u̇ = −ω × u, so the pull does not lag the
+    # specific force by one sample (0.05° at 15°/s otherwise).
+    ux, uy, uz = c[6], c[7], c[8]
+    ux, uy, uz = (ux - (wy * uz - wz * uy) * dt, uy - (wz * ux - wx * uz) * dt,
+                  uz - (wx * uy - wy * ux) * dt)
     ex = my * uz - mz * uy
     ey = mz * ux - mx * uz
     ez = mx * uy - my * ux
@@ -91,6 +107,21 @@ def correction(s: Any, cfg: Any, fx: float, fy: float, fz: float, wx: float, wy:
     b[1] = min(lim, max(-lim, b[1] - ki * ey))
     b[2] = min(lim, max(-lim, b[2] - ki * ez))
     return kp * ex - b[0], kp * ey - b[1], kp * ez - b[2]
+
+
+@register_jitable
+def _innovation_ok(s: Any, mx: float, my: float, mz: float, inn: float) -> bool:
+    """``righting_gate: innovation``: the measured vertical (unit ``m``, body axes) is within
+    the gate of the estimated one — a vehicle's acceleration tilts it by atan(a/g) (11° for
+    2 m/s²), a rotation about a fixed point does not. The gate widens with the tilt's own
+    uncertainty (3σ, at most three times ``righting_innovation_gate_deg``), so a solution that
+    drifted while gated can be pulled back."""
+    c = s["c_nb"]
+    ux, uy, uz = c[6], c[7], c[8]
+    ex, ey, ez = my * uz - mz * uy, mz * ux - mx * uz, mx * uy - my * ux
+    e2 = ex * ex + ey * ey + ez * ez
+    lim = max(inn, min(3.0 * math.sqrt(max(s["tilt_var_rad2"], 0.0)), 3.0 * inn))
+    return e2 <= lim * lim
 
 
 @register_jitable

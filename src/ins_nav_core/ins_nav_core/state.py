@@ -39,16 +39,20 @@ NAV_STATE = np.dtype([
     ("righting_error_lp_rad", F8, (3,)),  # the loop's error low-passed over 0.2/c_reg_phi
     ("righting_disturbance_rad2", F8),  # peak-held |low-passed error|², decaying at 2·c_reg_phi
     ("righting_active_s", F8),  # time the loop pulled since the last covariance propagation
+    ("tilt_var_rad2", F8),  # the larger tilt variance of P (for the innovation gate)
     ("euler_rad", F8, (3,)),  # paper (α, β, γ) — the Euler mechanisation's state
     ("near_singularity", F8),
+    ("singularity_events", np.int64),  # times the pitch came within singular_pitch_deg of ±90°
     ("quat_nb", F8, (4,)),  # the quaternion mechanisation's state
     ("c_nb", F8, (9,)),  # C_nb of the current attitude (either mechanisation)
     ("cov_dt_s", F8),  # time since the last covariance propagation
     ("cov_fdt_enu", F8, (3,)),  # ∫ f_n dt over that time (the propagation's mean f_n)
+    ("cov_wdt_b", F8, (3,)),  # ∫ ω_b dt over that time (corrected rate)
     ("has_cov", F8),
     ("cov", F8, (83,)),  # the latest published covariances (COVARIANCE layout)
     ("accel_bias_m_s2", F8, (3,)),  # zero offsets subtracted (initialisation + filter)
     ("gyro_bias_rad_s", F8, (3,)),
+    ("gyro_scale", F8, (3,)),  # relative scale-factor errors of the gyros (filter estimate)
     ("comp", F8, (6,)),  # temperature correction relative to T_ref (accel 3, gyro 3)
     ("comp_on", F8),  # compensation applies (a reference temperature was taken)
     ("righting_on", F8),
@@ -67,6 +71,8 @@ NAV_CONFIG = np.dtype([
     ("righting_rate_gate_rad_s", F8),
     ("righting_holdoff_s", F8),
     ("righting_max_bias_rad_s", F8),
+    ("righting_innovation_rad", F8),  # > 0: righting_gate innovation (no rate gate)
+    ("n_estimated", F8),  # error states the filter corrects (the rest are considered only)
     ("gap_threshold_s", F8),
     ("plausible_accel_m_s2", F8),  # |f| per axis above this: not a measurement
     ("plausible_rate_rad_s", F8),

@@ -36,6 +36,7 @@ from numba import njit
 from numba.extending import register_jitable
 
 from ins_nav_core.errors_model import (
+    N_ERR,
     kalman_update,
     propagate,
     publish_covariance,
@@ -64,18 +65,22 @@ def _propagate_span(s: Any, cfg: Any, P: Any, fnx: float, fny: float, fnz: float
     the accelerometer noise through the loop (kp²·(N_a/g)²) and the accelerations it took for
     gravity (righting._track_disturbance: a disturbance d² held for ~1/kp is 2·kp·d²)."""
     span = s["cov_dt_s"]
-    fdt = s["cov_fdt_enu"]
+    fdt, wdt = s["cov_fdt_enu"], s["cov_wdt_b"]
+    wx = wy = wz = 0.0
     if span > 0.0:  # the mean specific force over the span: a single sample's noise would
         fnx, fny, fnz = fdt[0] / span, fdt[1] / span, fdt[2] / span  # feign observability
+        wx, wy, wz = wdt[0] / span, wdt[1] / span, wdt[2] / span
     fdt[0], fdt[1], fdt[2] = 0.0, 0.0, 0.0
+    wdt[0], wdt[1], wdt[2] = 0.0, 0.0, 0.0
     kp = cfg["c_reg_phi"]
     g = cfg["gravity_m_s2"]
     share = min(1.0, s["righting_active_s"] / span) if span > 0.0 and g > 0.0 else 0.0
     sig = cfg["accel_noise_density"] / g if g > 0.0 else 0.0
     loop_var = share * (kp * kp * sig * sig + 2.0 * kp * s["righting_disturbance_rad2"])
-    propagate(P, s["c_nb"], fnx, fny, fnz, span, cfg, kp * share, loop_var)
+    propagate(P, s["c_nb"], fnx, fny, fnz, span, cfg, kp * share, loop_var, wx, wy, wz)
     s["cov_dt_s"] = 0.0
     s["righting_active_s"] = 0.0
+    s["tilt_var_rad2"] = max(P[6, 6], P[7, 7])
 
 
 @register_jitable
@@ -110,6 +115,12 @@ def nav_step(s: Any, cfg: Any, P: Any, t: int, ax: float, ay: float, az: float,
     else:
         fx, fy, fz = ax - ab[0] - 0.0, ay - ab[1] - 0.0, az - ab[2] - 0.0
         wx, wy, wz = wx - gb[0] - 0.0, wy - gb[1] - 0.0, wz - gb[2] - 0.0
+    gs = s["gyro_scale"]  # the filter's scale-factor estimate (0 without aiding)
+    wx, wy, wz = wx / (1.0 + gs[0]), wy / (1.0 + gs[1]), wz / (1.0 + gs[2])
+    wdt = s["cov_wdt_b"]
+    wdt[0] += wx * dt
+    wdt[1] += wy * dt
+    wdt[2] += wz * dt
     # 4. righting
     cx, cy, cz = correction(s, cfg, fx, fy, fz, wx, wy, wz, dt)
     if s["righting_active"] != 0.0:
@@ -232,10 +243,11 @@ def apply_correction(st: Any, cfg_a: Any, dx: Any) -> None:
          c[8] - py * c[2] + px * c[5])
     set_attitude_matrix(s, cfg["quaternion"] != 0.0, cfg["cos_singular_pitch"],
                         cfg["psi0_rad"], m)
-    ab, gb = s["accel_bias_m_s2"], s["gyro_bias_rad_s"]
+    ab, gb, gs = s["accel_bias_m_s2"], s["gyro_bias_rad_s"], s["gyro_scale"]
     for i in range(3):
         ab[i] += dx[9 + i]
         gb[i] += dx[12 + i]
+        gs[i] += dx[15 + i]
 
 
 @njit(cache=True)
@@ -257,8 +269,8 @@ def filter_update(st: Any, cfg_a: Any, P: Any, H: Any, r: Any, R: Any, gate: flo
     if gate > 0.0 and nis > gate:
         return nis
     Pc = P.copy()
-    dx = kalman_update(P, H, r, R)
-    for i in range(15):
+    dx = kalman_update(P, H, r, R, int(cfg_a[0]["n_estimated"]))
+    for i in range(dx.shape[0]):
         if not math.isfinite(dx[i]):
             P[:, :] = Pc
             return -1.0
@@ -297,10 +309,10 @@ def warm_up() -> None:
         cfg[0]["plausible_accel_m_s2"] = 100.0
         cfg[0]["plausible_rate_rad_s"] = 10.0
         cfg[0]["covariance_interval_s"] = 0.05
-        P = np.eye(15)
+        P = np.eye(N_ERR)
         navigate_block(np.array([1, 2], dtype=np.int64), np.zeros((2, 6)), st, cfg, P,
                        np.zeros((2, N_SOLUTION)), np.zeros((2, N_COVARIANCE)), 0)
         propagate_now(st, cfg, P)
-        apply_correction(st, cfg, np.zeros(15))
+        apply_correction(st, cfg, np.zeros(N_ERR))
         rotate_heading(st, cfg, 0.0)
-        filter_update(st, cfg, P, np.eye(3, 15), np.zeros(3), np.eye(3), 0.0)
+        filter_update(st, cfg, P, np.eye(3, N_ERR), np.zeros(3), np.eye(3), 0.0)

@@ -44,6 +44,9 @@ class TemperatureInputs:
     _t_prev_ns: int | None
     _temp_pending: list[tuple[int, float]]
     _temp_newest_ns: int | None
+    #: spacing of the temperature stream: the smaller of its last two steps, ns (None: unknown)
+    _temp_step_ns: int | None = None
+    _temp_last_step_ns: int | None = None
     _comp_ref: TemperatureReference | None
     _aid: bool
     _temp_last: tuple[int, float] | None
@@ -62,7 +65,12 @@ class TemperatureInputs:
             pend.append((t_ns, temp_c))
         else:
             bisect.insort(pend, (t_ns, temp_c))
-        if self._temp_newest_ns is None or t_ns > self._temp_newest_ns:
+        newest = self._temp_newest_ns
+        if newest is None or t_ns > newest:
+            if newest is not None:
+                step, last = t_ns - newest, self._temp_last_step_ns
+                self._temp_step_ns = step if last is None else min(step, last)
+                self._temp_last_step_ns = step
             self._temp_newest_ns = t_ns
         if len(pend) > _PENDING_MAX:
             self._apply_temperature(*pend.pop(0))
@@ -106,7 +114,12 @@ class TemperatureInputs:
             end = n if len(back) == 0 else start + int(back[0]) + 1
             if newest is None:
                 return start
-            ok = t_ns[start:end] <= newest
+            # A regular stream's next temperature is stamped newest + step: the samples before
+            # that need none that has not come yet (daq_node sends each temperature before the
+            # IMU sample of the same stamp), so a slow stream (imu/temperature at 5 Hz) holds
+            # nothing back.
+            step = self._temp_step_ns
+            ok = t_ns[start:end] < newest + step if step else t_ns[start:end] <= newest
             if not ok.all():
                 return start + int(np.argmin(ok))
             prev = int(t_ns[end - 1])
@@ -133,6 +146,7 @@ class TemperatureInputs:
         self._st[0]["has_temp"] = 0
         self._temp_pending = [p for p in self._temp_pending if p[0] <= t_prev_ns]
         self._temp_newest_ns = self._temp_pending[-1][0] if self._temp_pending else None
+        self._temp_step_ns = self._temp_last_step_ns = None
 
     def _apply_temperature(self, t_ns: int, temp_c: float) -> None:
         if not self.temperature.update(t_ns, temp_c):
