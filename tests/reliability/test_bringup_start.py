@@ -13,6 +13,7 @@ import pytest
 from proctools import launch, wait_until
 
 from harness import ProcessManager, repo_root
+from ins_bag.info import bag_info
 from ins_bag.reader import BagReader
 from ins_bag.writer import header_stamp_ns
 
@@ -28,10 +29,16 @@ def test_bag_and_navigation_start_at_the_first_sample(procs: ProcessManager,
                           str(work)], "foreground", tmp_path, "bringup")
     nav_log = work / "logs" / "strapdown_node.log"
 
-    def initialised() -> bool:
-        return nav_log.is_file() and "initialised" in nav_log.read_text(errors="replace")
+    def navigating() -> bool:  # initialised, and its first outputs are in the bag
+        if not nav_log.is_file() or "initialised" not in nav_log.read_text(errors="replace"):
+            return False
+        try:
+            counts = {t.topic: t.count for t in bag_info(bag).topics}
+        except Exception:  # the recorder is in the middle of a chunk: look again
+            return False
+        return counts.get("/ins/odom", 0) > 0
 
-    assert wait_until(initialised, 90.0), prog.proc.output()
+    assert wait_until(navigating, 90.0, step_s=0.5), prog.proc.output()
     prog.signal(signal.SIGINT)
     assert prog.wait(30.0) == 0, prog.proc.output()
     with BagReader(bag) as r:
