@@ -9,7 +9,8 @@ Vocabulary (every module): frames ``_b`` = ``imu_link`` (x forward, y left, z up
 ``_n``/``_enu`` = ``odom`` (x east, y north, z up, origin at initialisation); ``quat_nb`` is
 (w, x, y, z) and rotates body vectors into ENU, ``c_nb`` the same as a row-major 3×3; paper
 angles (bank α, pitch β, heading γ) in rad; SI units; stamps are integer ns (``t_ns``). The
-error state is (δp, δv, φ, δb_a, δb_g), true − estimated.
+error state is (δp, δv, φ, δb_a, δb_g, δs_g), true − estimated (δs_g: the gyros' relative
+scale-factor errors).
 
 Public surface: :class:`NavCore` (feed :meth:`NavCore.add_imu_block`, ``add_temperature``,
 ``add_gps_fix``, ``add_gps_velocity``; get :class:`NavBlock` rows), :class:`NavConfig` /
