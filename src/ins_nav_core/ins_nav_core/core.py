@@ -403,10 +403,15 @@ class NavCore(TemperatureInputs):
         s["accel_bias_m_s2"] = res.accel_bias_m_s2
         s["gyro_bias_rad_s"] = res.rate_bias_rad_s
         self.mech.set_attitude(*res.euler_rad)
-        tilt_var = self.errors.config.init_tilt_stddev_rad ** 2
-        if self.config.alignment.mode == "assume_level":
-            tilt_var += res.gravity_tilt_rad ** 2  # the board may be tilted that much
-        self.errors.seed_tilt(s["c_nb"], self.config.gravity_m_s2, tilt_var)
+        if not self.config.aiding.zupt:
+            # Without zero-velocity updates: the tilt that the window's gravity shows (assume_level)
+            # is uncertainty, correlated with the offsets. With them, that weakly observable
+            # combination lets each update's feedback walk the tilt and the offsets together
+            # (1° in 30 s at rest on the demo's bag), so the plain prior stays.
+            tilt_var = self.errors.config.init_tilt_stddev_rad ** 2
+            if self.config.alignment.mode == "assume_level":
+                tilt_var += res.gravity_tilt_rad ** 2  # the board may be tilted that much
+            self.errors.seed_tilt(s["c_nb"], self.config.gravity_m_s2, tilt_var)
         if use_temp and self.comp_model is not None:
             self._comp_ref = self.temperature.reference()
         s["comp"] = 0.0
