@@ -105,12 +105,19 @@ class NodeSpec:
         return cmd
 
 
+#: A child is not signalled before it is this old: until its console script has reached
+#: ``ins_common.ros.entry`` (which installs the stop handlers) a SIGINT is a KeyboardInterrupt
+#: traceback in the wrapper's own imports (seen once in CI under load), s.
+MIN_AGE_BEFORE_STOP_S = 1.0
+
+
 @dataclass
 class NodeProcess:
     spec: NodeSpec
     popen: subprocess.Popen[bytes]
     log_path: Path | None
     log: IO[bytes] | None = None
+    started: float = field(default_factory=time.monotonic)
 
     @property
     def name(self) -> str:
@@ -118,6 +125,13 @@ class NodeProcess:
 
     def alive(self) -> bool:
         return self.popen.poll() is None
+
+
+def _wait_until_old_enough(procs: Sequence[NodeProcess]) -> None:
+    youngest = max(p.started for p in procs)
+    left = youngest + MIN_AGE_BEFORE_STOP_S - time.monotonic()
+    if left > 0 and any(p.alive() for p in procs):
+        time.sleep(left)
 
 
 class Graph:
@@ -176,6 +190,7 @@ class Graph:
 
     @staticmethod
     def stop(proc: NodeProcess, timeout_s: float = 10.0) -> int:
+        _wait_until_old_enough([proc])
         rc = stop_process_group(proc.popen, timeout_s)
         if proc.log is not None and not proc.log.closed:
             proc.log.close()
@@ -189,6 +204,7 @@ class Graph:
         for stage in stages:
             if not stage:
                 continue
+            _wait_until_old_enough(stage)
             rcs = stop_process_groups([p.popen for p in stage], timeout_s)
             for proc, rc in zip(stage, rcs, strict=True):
                 codes[proc.name] = rc
