@@ -132,8 +132,8 @@ def _track_disturbance(s: Any, kp: float, ex: float, ey: float, ez: float, dt: f
     away; an acceleration the gates let through tilts the measured vertical by ε, the low-passed
     error shows most of ε before the loop has followed it, and the loop's tilt is then off by up
     to ε until it has pulled back (time constant 1/kp). The peak of |low-passed error|², held
-    and decaying at 2·kp (the variance's decay), is that disturbance: the tilt variance bound of
-    the covariance (:func:`ins_nav_core.step`) includes it.
+    and decaying at 2·kp (the variance's decay), is that disturbance: the covariance takes it as
+    noise the loop feeds into the tilt (``step._propagate_span``).
     """
     lp = s["righting_error_lp_rad"]
     a = min(1.0, 5.0 * kp * dt) if kp > 0.0 else 1.0
