@@ -49,15 +49,6 @@ def _config(name: str) -> Any:
     return navdata.make_config(righting=(name == "paper_regulated"))
 
 
-def _quat_to_c(q: Any) -> Any:
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
 def run_one(scenario: str, config: str, seed: int) -> dict[str, tuple[float, float]]:
     """{kind: (share inside 2σ, published σ / real RMS error)} for one run."""
     from ins_nav_core.core import NavCore
@@ -77,8 +68,8 @@ def run_one(scenario: str, config: str, seed: int) -> dict[str, tuple[float, flo
     idx = np.flatnonzero(valid & (t >= start))[::rate]
     if len(idx) == 0:
         return {k: (float("nan"), float("nan")) for k in KINDS}
-    c_est = _quat_to_c(out[idx, 9:13])
-    c_true = _quat_to_c(d.truth.quat_nb[idx])
+    c_est = navdata.quat_to_c(out[idx, 9:13])
+    c_true = navdata.quat_to_c(d.truth.quat_nb[idx])
     dc = c_true @ np.swapaxes(c_est, 1, 2)  # ≈ I + [φ×]
     phi = 0.5 * np.stack([dc[:, 2, 1] - dc[:, 1, 2], dc[:, 0, 2] - dc[:, 2, 0],
                           dc[:, 1, 0] - dc[:, 0, 1]], -1)

@@ -148,6 +148,16 @@ def arrays(outs: list[NavOutput]) -> dict[str, Array]:
     }
 
 
+def quat_to_c(q: Array) -> Array:
+    """Rotation matrices (N, 3, 3) of (N, 4) quaternions (w, x, y, z), body → ENU."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
 def tilt_deg(euler: Array) -> Array:
     """Angle of the body z axis from the vertical, degrees (bank and pitch combined)."""
     a, b = euler[:, 0], euler[:, 1]

@@ -14,6 +14,7 @@ from navdata import (
     make_aided_config,
     make_config,
     perfect_imu,
+    quat_to_c,
     run_aided,
     sim_board_imu,
 )
@@ -22,19 +23,10 @@ from ins_nav_core.core import NavCore
 from ins_sim.trajectory import make_trajectory
 
 
-def _quat_to_c(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
 def _attitude_error(out: np.ndarray, d: ImuData, idx: np.ndarray) -> np.ndarray:
     """φ (ENU, rad) with C_true = (I + [φ×])·C_est at the rows ``idx``."""
     assert d.truth is not None
-    dc = _quat_to_c(d.truth.quat_nb[idx]) @ np.swapaxes(_quat_to_c(out[idx, 9:13]), 1, 2)
+    dc = quat_to_c(d.truth.quat_nb[idx]) @ np.swapaxes(quat_to_c(out[idx, 9:13]), 1, 2)
     return 0.5 * np.stack([dc[:, 2, 1] - dc[:, 1, 2], dc[:, 0, 2] - dc[:, 2, 0],
                            dc[:, 1, 0] - dc[:, 0, 1]], -1)
 

@@ -18,8 +18,7 @@ Public surface: :class:`BagReader` / :class:`BagMessage`, :class:`BagWriter`, :f
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ins_common.lazy import lazy_exports
 
 _EXPORTS = {
     "BagReader": "ins_bag.reader", "BagMessage": "ins_bag.reader",
@@ -27,16 +26,4 @@ _EXPORTS = {
     "BagError": "ins_bag.errors", "BagFormatError": "ins_bag.errors",
     "BagWriteError": "ins_bag.errors",
 }
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    """The public names, imported on first use (importing the package stays cheap)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

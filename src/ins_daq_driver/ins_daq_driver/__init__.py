@@ -14,8 +14,7 @@ SI units in ``imu_link`` (x forward, y left, z up): m/s², rad/s, °C.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ins_common.lazy import lazy_exports
 
 _EXPORTS = {
     "Board": "ins_daq_driver.board", "load_board": "ins_daq_driver.board",
@@ -24,16 +23,4 @@ _EXPORTS = {
     "SimBoard": "ins_daq_driver.sim_source",
     "TemperatureProfile": "ins_daq_driver.sim_source",
 }
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    """The public names, imported on first use (importing the package stays cheap)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -12,24 +12,11 @@ Public surface: :func:`make_trajectory` (:data:`SCENARIOS`) → :class:`Trajecto
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ins_common.lazy import lazy_exports
 
 _EXPORTS = {
     "SCENARIOS": "ins_sim.trajectory", "Trajectory": "ins_sim.trajectory",
     "TruthState": "ins_sim.trajectory", "make_trajectory": "ins_sim.trajectory",
     "geodetic_to_enu": "ins_sim.geodesy", "enu_to_geodetic": "ins_sim.geodesy",
 }
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    """The public names, imported on first use (importing the package stays cheap)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
