@@ -12,11 +12,10 @@ from __future__ import annotations
 import os
 import random
 import re
+import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-
-import numpy as np
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
@@ -24,20 +23,18 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)
 from benchcase import Figure, case
 from harness import ProcessManager, RosHarness, repo_root
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "bag"))
+
+import foreign
+from foreign import IMU, TEMP
+
 SECONDS = 20.0
-IMU, TEMP = "/imu/data_raw", "/imu/temperature"
 
 
 def _messages() -> list[tuple[str, int, bytes]]:
-    from ins_calib.simbag import encode_imu, encode_temperature, simulate
+    from ins_calib.simbag import simulate
 
-    rec = simulate("static_level", SECONDS, 300.0, seed=5)
-    imu = encode_imu(rec.t_ns, rec.accel_b_m_s2, rec.rate_b_rad_s)
-    sel = np.arange(0, len(rec.t_ns), 10)
-    temp = encode_temperature(rec.t_ns[sel], rec.temp_c[sel])
-    out = [(IMU, int(t), imu[i]) for i, t in enumerate(rec.t_ns.tolist())]
-    out += [(TEMP, int(rec.t_ns[k]) + 50_000, temp[i]) for i, k in enumerate(sel.tolist())]
-    return sorted(out, key=lambda m: m[1])
+    return foreign.stream(simulate("static_level", SECONDS, 300.0, seed=5))
 
 
 def _write_grouped(path: Path, msgs: list[tuple[str, int, bytes]]) -> None:

@@ -43,7 +43,9 @@ def _ros1_string(text: str) -> bytes:
     return struct.pack("<I", len(raw)) + raw
 
 
-def _stream(rec: SimRecording) -> list[tuple[str, int, bytes]]:
+def stream(rec: SimRecording) -> list[tuple[str, int, bytes]]:
+    """(topic, log time ns, CDR) of the recording's IMU and every 10th sample's temperature,
+    in log-time order."""
     imu = encode_imu(rec.t_ns, rec.accel_b_m_s2, rec.rate_b_rad_s)
     sel = np.arange(0, len(rec.t_ns), 10)
     temp = encode_temperature(rec.t_ns[sel], rec.temp_c[sel])
@@ -54,7 +56,7 @@ def _stream(rec: SimRecording) -> list[tuple[str, int, bytes]]:
 
 def write_ros2(path: Path, name: str, rec: SimRecording) -> Foreign:
     opts = ROS2_OPTIONS[name]
-    msgs = _stream(rec)
+    msgs = stream(rec)
     if name == "grouped_by_topic":  # all of one topic, then the next (valid MCAP)
         msgs = [m for m in msgs if m[0] == IMU] + [m for m in msgs if m[0] == TEMP]
     extra: list[tuple[str, int, bytes]] = []
