@@ -19,6 +19,11 @@
     # "assume_level" (the paper's: flat and at rest) or "level_from_gravity" (bank and pitch from
     # the averaged accelerometers; needs factory_accel_bias_m_s2 from a calibration).
     init_mode: assume_level
+    # assume_level: a window whose gravity shows more tilt than this is not level (the
+    # accelerometer offsets cannot explain it): bank and pitch are then taken from gravity as
+    # level_from_gravity does, and ins/initialize's answer says so. 90 = always level (the
+    # paper's rule; the presets). degrees, range 0 .. 90.
+    level_tolerance_deg: 5.0
     # ENU yaw of the board's forward axis at initialisation, degrees, range -360 .. 360
     # (90 = forward is north, the paper's definition; 0 = east).
     initial_heading_deg: 90.0
@@ -55,6 +60,10 @@
     # Accelerometer zero offsets from a factory calibration (imu_link x, y, z), m/s²; used only
     # by init_mode level_from_gravity.
     factory_accel_bias_m_s2: [0.0, 0.0, 0.0]
+    # Error of those offsets, m/s² (bank and pitch taken from gravity are off by it / g; the
+    # covariance starts there). Uncalibrated ADXL210: 0.02 g zero-offset spread = 0.2; after
+    # `ins calibrate accel`, its residual. range 0 .. 10.
+    factory_accel_bias_stddev_m_s2: 0.2
 
     # --- temperature compensation (paper §6.5) ------------------------------------------------
     # Apply the temperature compensation (relative to the temperature at initialisation). bool.
@@ -100,8 +109,11 @@
     # Gyro zero-offset uncertainty after initialisation, rad/s, range 0 .. 1
     # (½ ADC step of the ENC03 = 0.0016 rad/s).
     gyro_bias_stddev_rad_s: 0.0016
-    # Accelerometer zero-offset random walk, m/s²/√s, range 0 .. 1.
-    accel_bias_walk: 0.0001
+    # Accelerometer zero-offset random walk, m/s²/√s, range 0 .. 1. The ADXL210's bias
+    # instability as a first-order Gauss-Markov process (board file: σ 0.0005 g, τ 100 s)
+    # is driven by σ·√(2/τ) = 0.0049·0.141 = 7e-4; less lets the zero-velocity updates explain
+    # the offsets' real wander by a tilt (1.2° in 50 s at rest on a tilted board, 1e-4).
+    accel_bias_walk: 0.0007
     # Gyro zero-offset random walk, rad/s/√s, range 0 .. 1.
     gyro_bias_walk: 0.0001
     # Gyro relative scale-factor uncertainty (1σ, a state of the filter: with GPS it is

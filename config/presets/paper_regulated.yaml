@@ -9,3 +9,4 @@
     righting_gate: accel
     zupt: false
     gps_aiding: false
+    level_tolerance_deg: 90.0

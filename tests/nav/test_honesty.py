@@ -119,3 +119,42 @@ def test_a_fast_pass_near_the_singularity_is_counted() -> None:
     imu2[:, 4] = -w
     core.add_imu_block(t_ns[600:1200], imu2)
     assert core.status()["singularity_events"] >= 1
+
+
+@pytest.mark.parametrize(("bank", "pitch", "levelled"), [(10.0, 5.0, True), (2.0, -1.5, False)])
+def test_assume_level_levels_a_board_tilted_beyond_its_tolerance(
+        bank: float, pitch: float, levelled: bool) -> None:
+    """assume_level (the contract's default) takes a board for level only within
+    level_tolerance_deg (5°): beyond, the window's gravity is believed, and the answer of
+    ins/initialize says so; the paper presets (90°) keep the paper's rule."""
+    d = perfect_imu(make_trajectory("static_tilted", tilt_bank_deg=bank, tilt_pitch_deg=pitch,
+                                    rest_s=10.0), 10.0)
+    core = NavCore(make_aided_config(compensation=False), compensation())
+    valid, out, _cov = run_aided(core, d, [], [])
+    assert core.last_init is not None and core.last_init.levelled_from_gravity is levelled
+    phi = _attitude_error(out, d, np.flatnonzero(valid)[-1:])[0]
+    if levelled:
+        assert "levelled from gravity" in core.last_init.reason
+        assert "tilted 11.2°" in core.last_init.reason
+        assert np.degrees(np.hypot(phi[0], phi[1])) < 0.01
+    else:  # within the tolerance: level, the tilt went into the accelerometer offsets
+        assert core.last_init.reason == "initialised"
+        assert np.degrees(np.hypot(phi[0], phi[1])) == pytest.approx(math.hypot(bank, pitch),
+                                                                     rel=0.01)
+    paper = NavCore(make_config(compensation=False, level_tolerance_deg=90.0), compensation())
+    run_aided(paper, d, [], [])
+    assert paper.last_init is not None and not paper.last_init.levelled_from_gravity
+
+
+def test_the_tilt_covariance_of_a_tilted_board_covers_the_error() -> None:
+    """A board set down 11° tilted on the simulated board: the tilt left is the accelerometer
+    offsets / g, and the published σ covers it (before: 0 % inside 2σ, σ 30× too small, the
+    11° called 0.2°); it does not walk at rest (the offsets' random walk of the board)."""
+    d = sim_board_imu("static_tilted", 60.0, seed=0, rest_s=10.0)
+    share, ratio = _tilt_inside_2sigma(NavCore(make_aided_config(), compensation()), d)
+    assert share >= 0.8
+    assert ratio <= 4.0
+    core = NavCore(make_aided_config(), compensation())
+    valid, out, _cov = run_aided(core, d, [], [])
+    phi = _attitude_error(out, d, np.flatnonzero(valid)[[300, -1]])
+    assert np.degrees(np.abs(phi[1, :2] - phi[0, :2])).max() < 0.3  # before: 1.2° in 54 s

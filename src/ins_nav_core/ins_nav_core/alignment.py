@@ -16,6 +16,11 @@ Modes:
   (α = atan2(f_y, f_z), β = atan2(f_x, √(f_y² + f_z²)) in ``imu_link``), so a tilted start is
   right. Gyro zero offsets = mean rate.
 
+``assume_level`` believes the board flat only as far as ``level_tolerance_rad``: a window whose
+gravity shows more tilt than that (a board mounted or set down tilted; the accelerometer offsets
+cannot explain it) is levelled from gravity instead, with the factory offsets, and the result
+says so (``levelled_from_gravity``). π/2 (the paper presets) keeps the paper's rule: always level.
+
 The Earth rate (15 °/h ≈ 0.004 °/s, below one ADC step of every gyro of the board) is not
 separated from the gyro zero offsets.
 """
@@ -45,6 +50,7 @@ class AlignmentConfig:
     max_gravity_error_m_s2: float = 1.0
     factory_accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
     min_samples: int = 10
+    level_tolerance_rad: float = math.pi / 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +66,9 @@ class AlignmentResult:
     # Angle between the window's mean specific force and the body z axis, rad: the tilt that
     # assume_level attributes to the accelerometer offsets.
     gravity_tilt_rad: float = 0.0
+    # Bank and pitch taken from the window's gravity (level_from_gravity, or assume_level on a
+    # board tilted beyond its level tolerance).
+    levelled_from_gravity: bool = False
 
 
 class AlignmentWindow:
@@ -141,17 +150,23 @@ class AlignmentWindow:
                 stddev=tuple(std), samples=n,
             )
         rate_bias = (mean[3], mean[4], mean[5])
-        if cfg.mode == "assume_level":
-            accel_bias = (fb[0], fb[1], fb[2] - g)
-            euler = (0.0, 0.0, 0.0)
-        elif cfg.mode == "level_from_gravity":
+        if cfg.mode not in ("assume_level", "level_from_gravity"):
+            raise ValueError(f"unknown init_mode {cfg.mode!r}")
+        tilt = math.acos(max(-1.0, min(1.0, fb[2] / norm)))
+        levelled = cfg.mode == "level_from_gravity" or tilt > cfg.level_tolerance_rad
+        if levelled:
             accel_bias = cfg.factory_accel_bias_m_s2
             fx, fy, fz = (fb[i] - accel_bias[i] for i in range(3))
             euler = (math.atan2(fy, fz), math.atan2(fx, math.hypot(fy, fz)), 0.0)
         else:
-            raise ValueError(f"unknown init_mode {cfg.mode!r}")
-        tilt = math.acos(max(-1.0, min(1.0, fb[2] / norm)))
+            accel_bias = (fb[0], fb[1], fb[2] - g)
+            euler = (0.0, 0.0, 0.0)
+        reason = "initialised"
+        if levelled and cfg.mode == "assume_level":
+            reason = (f"initialised, levelled from gravity: the board is tilted "
+                      f"{math.degrees(tilt):.1f}° (assume_level holds to "
+                      f"{math.degrees(cfg.level_tolerance_rad):.1f}°)")
         return AlignmentResult(
-            True, "initialised", accel_bias, rate_bias, euler, temperature_ref_c,
-            tuple(std), n, tilt,
+            True, reason, accel_bias, rate_bias, euler, temperature_ref_c,
+            tuple(std), n, tilt, levelled,
         )

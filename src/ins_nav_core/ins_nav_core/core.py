@@ -353,14 +353,20 @@ class NavCore(TemperatureInputs, NavViews):
         s["accel_bias_m_s2"] = res.accel_bias_m_s2
         s["gyro_bias_rad_s"] = res.rate_bias_rad_s
         self.mech.set_attitude(*res.euler_rad)
-        if not self.config.aiding.zupt:
+        ec = self.errors.config
+        if res.levelled_from_gravity:
+            # Bank and pitch from gravity: their error is the factory offsets' error / g, one
+            # unknown with the offsets (with or without zero-velocity updates).
+            self.errors.seed_tilt(s["c_nb"], self.config.gravity_m_s2,
+                                  (ec.factory_accel_bias_stddev_m_s2
+                                   / self.config.gravity_m_s2) ** 2)
+        elif not self.config.aiding.zupt:
             # Without zero-velocity updates: the tilt that the window's gravity shows (assume_level)
             # is uncertainty, correlated with the offsets. With them, that weakly observable
             # combination lets each update's feedback walk the tilt and the offsets together
-            # (1° in 30 s at rest on the demo's bag), so the plain prior stays.
-            tilt_var = self.errors.config.init_tilt_stddev_rad ** 2
-            if self.config.alignment.mode == "assume_level":
-                tilt_var += res.gravity_tilt_rad ** 2  # the board may be tilted that much
+            # (1° in 30 s at rest on the demo's bag), so the plain prior stays (a tilt beyond
+            # level_tolerance_deg is levelled from gravity instead).
+            tilt_var = ec.init_tilt_stddev_rad ** 2 + res.gravity_tilt_rad ** 2
             self.errors.seed_tilt(s["c_nb"], self.config.gravity_m_s2, tilt_var)
         if use_temp and self.comp_model is not None:
             self._comp_ref = self.temperature.reference()
@@ -375,5 +381,5 @@ class NavCore(TemperatureInputs, NavViews):
         if self._aid:
             self.aiding.on_initialised(t_ns)
         self.phase = NavPhase.NAVIGATING
-        self.last_event = "initialised" + ("" if use_temp or self.comp_model is None else
-                                           " without temperature compensation (no temperature)")
+        self.last_event = res.reason + ("" if use_temp or self.comp_model is None else
+                                        " without temperature compensation (no temperature)")

@@ -57,6 +57,8 @@ class ErrorModelConfig:
     accel_bias_walk: float = 1e-4  # m/s²/√s
     gyro_bias_walk: float = 1e-4  # rad/s/√s
     init_tilt_stddev_rad: float = math.radians(1.0)
+    # Error of factory_accel_bias_m_s2 (level_from_gravity: the tilt it leaves, × g), m/s²
+    factory_accel_bias_stddev_m_s2: float = 0.2
     init_heading_stddev_rad: float = math.radians(5.0)
     init_pos_stddev_m: float = 0.01
     init_vel_stddev_m_s: float = 0.01

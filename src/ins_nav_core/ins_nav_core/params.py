@@ -59,6 +59,10 @@ PARAMS: list[Param] = [
     Param("init_max_rate_mean_rad_s", float, "init: max mean rate, rad/s", min=0.0, max=1.0),
     Param("init_max_gravity_error_m_s2", float, "init: max ||f|-g|, m/s^2", min=0.0, max=10.0),
     Param("factory_accel_bias_m_s2", list, "factory accelerometer zero offsets x, y, z, m/s^2"),
+    Param("factory_accel_bias_stddev_m_s2", float, "error of the factory offsets, m/s^2",
+          min=0.0, max=10.0),
+    Param("level_tolerance_deg", float, "assume_level: largest tilt taken for level, deg",
+          min=0.0, max=90.0),
     Param("compensation", bool, "apply the temperature compensation"),
     Param("compensation_file", str, "compensation model file (empty: installed default)"),
     Param("temperature_timeout_s", float, "temperature stream timeout, s", min=0.1, max=60.0),
@@ -226,6 +230,7 @@ class NavConfig:
                 max_rate_mean_rad_s=float(p["init_max_rate_mean_rad_s"]),
                 max_gravity_error_m_s2=float(p["init_max_gravity_error_m_s2"]),
                 factory_accel_bias_m_s2=(float(fb[0]), float(fb[1]), float(fb[2])),
+                level_tolerance_rad=math.radians(float(p.get("level_tolerance_deg", 90.0))),
             ),
             righting_config=RightingConfig(
                 c_reg_phi=float(p["c_reg_phi"]),
@@ -248,6 +253,8 @@ class NavConfig:
                 gyro_bias_walk=float(p["gyro_bias_walk"]),
                 gyro_scale_stddev=float(p.get("gyro_scale_stddev", 0.05)),
                 init_tilt_stddev_rad=math.radians(float(p["init_tilt_stddev_deg"])),
+                factory_accel_bias_stddev_m_s2=float(
+                    p.get("factory_accel_bias_stddev_m_s2", 0.2)),
                 init_heading_stddev_rad=math.radians(float(p["init_heading_stddev_deg"])),
             ),
             compensation=bool(p["compensation"]),
