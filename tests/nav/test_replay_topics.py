@@ -136,3 +136,33 @@ def test_calibration_reads_named_topics(tmp_path: Path, sim: SimRecording) -> No
     assert rec.imu_topic == "/robot7/imu/data_raw" and len(rec.temp_c) == len(sim.t_ns)
     with pytest.raises(InsError, match="not sensor_msgs/msg/Temperature"):
         load_recording(bag, None, "/robot7/imu/data_raw")
+
+
+def test_replay_writes_the_nodes_diagnostics(tmp_path: Path, sim: SimRecording,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """``ins replay`` writes strapdown_node's /diagnostics status every diagnostics_period_s
+    of the bag's time, stamped then, with the node's name, level and key values."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    bag = write_bag(tmp_path / "ns.mcap", sim, namespace="/robot1")
+    out = tmp_path / "nav.mcap"
+    assert _replay(bag, out, "--set", "diagnostics_period_s=0.5") == 0
+    assert "/diagnostics statuses" in capsys.readouterr().out
+    with BagReader(out) as r:
+        assert r.topic_types()["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray"
+        msgs = [(m.log_time_ns, deserialize_message(m.data, DiagnosticArray))
+                for m in r.messages(["/diagnostics"])]
+    span_s = (int(sim.t_ns[-1]) - int(sim.t_ns[0])) * 1e-9
+    assert abs(len(msgs) - (span_s / 0.5 + 1)) <= 2  # one per 0.5 s of the bag, and the last
+    for lt, arr in msgs:
+        assert arr.header.stamp.sec * 10**9 + arr.header.stamp.nanosec == lt
+        (st,) = arr.status
+        assert st.name == "robot1/strapdown_node: navigation"
+    values = [{kv.key: kv.value for kv in arr.status[0].values} for _, arr in msgs]
+    first, last = msgs[0][1].status[0], msgs[-1][1].status[0]
+    assert first.level == b"\x01" and values[0]["phase"] == "initialising"  # 2 s window
+    assert last.level == b"\x00" and values[-1]["phase"] == "navigating"
+    assert int(values[-1]["samples"]) == len(sim.t_ns)
+    assert [int(v["samples"]) for v in values] == sorted(int(v["samples"]) for v in values)
+    assert values[-1]["temperature_stream"] == "True"

@@ -6,7 +6,9 @@ Runs the navigation core offline over the recorded ``imu/data_raw``, ``imu/tempe
 namespace) as fast as the machine allows and writes what the live
 ``strapdown_node`` would publish for the same input — ``ins/odom``, ``imu/data``,
 ``ins/attitude``, ``ins/fix``, ``ins/datum`` — stamped with the input stamps (log time = the
-input sample's log time). Parameters: the node's defaults (``config/strapdown_node.yaml``), then
+input sample's log time) — and the node's ``/diagnostics`` status every
+``diagnostics_period_s`` of the bag's log time (:mod:`ins_nav_core.nav_status`, stamped
+then). Parameters: the node's defaults (``config/strapdown_node.yaml``), then
 a named preset (``--preset paper_regulated|paper_unregulated``, ``config/presets/``), then a ROS
 parameter file (``--params``), then ``--set`` overrides, each validated like the node validates
 them.
@@ -28,32 +30,32 @@ import itertools
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
-from ins_bag.graph_topics import find_topic, namespace_of
 from ins_bag.qos import OfferedQos
 from ins_bag.reader import BagMessage, BagReader
 from ins_bag.writer import BagWriter
-from ins_common.config import config_path, load_node_params
-from ins_common.errors import ConfigError, InsError
-from ins_common.params import validate_value
+from ins_common.errors import InsError
 from ins_nav_core import cdr
 from ins_nav_core.core import NavCore
 from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
 from ins_nav_core.mounting import Frames
 from ins_nav_core.outputs import FrameTable, OutputStage
-from ins_nav_core.params import PACKAGE, PARAMS, PRESETS, build_core, preset_path
+from ins_nav_core.params import build_core
+from ins_nav_core.replay_args import (
+    InputTopics,
+    add_arguments,
+    choose_topics,
+    load_params,
+)
 
 __all__ = ["InputTopics", "add_arguments", "choose_topics", "load_params", "run"]
 
-IMU_TYPE = "sensor_msgs/msg/Imu"
 OUT_TOPICS = {
     "ins/odom": "nav_msgs/msg/Odometry",
     "imu/data": "sensor_msgs/msg/Imu",
@@ -61,6 +63,7 @@ OUT_TOPICS = {
     "ins/fix": "sensor_msgs/msg/NavSatFix",
     "ins/datum": "sensor_msgs/msg/NavSatFix",
 }
+DIAG_TOPIC, DIAG_TYPE = "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"
 
 
 BATCH = 8192  # messages decoded, navigated and encoded together
@@ -105,16 +108,28 @@ class _Replayer:
         self.gps_frame = "gps"
         self.gps_bad = 0
         self.last_gps_error = ""
+        self.diag_period_ns = round(float(params["diagnostics_period_s"]) * 1e9)
+        self.diag_next_ns: int | None = None
+        self.diag_name = f"{topics.namespace.lstrip('/')}/strapdown_node".lstrip("/")
+        self.diag_hw = f"strapdown:{fr.imu}"
+        self.diagnostics = 0
+        self.last_lt = 0
 
     def process(self, batch: list[BagMessage], final: bool = False) -> int:
         """Navigate and write one batch (in log-time order); returns the solutions written."""
         if not batch:
-            return self._release(_FOREVER) if final else 0
+            if not final:
+                return 0
+            n_end = self._release(_FOREVER)
+            if self.diag_next_ns is not None:
+                self._diagnostics(self.last_lt)
+            return n_end
         gps = (self.fix_topic, self.vel_topic)
         kinds = np.array([_IMU if m.topic == self.imu_topic else
                           _GPS if m.topic in gps else _TEMP
                           for m in batch], dtype=np.int8)
         lt = np.array([m.log_time_ns for m in batch], dtype=np.int64)
+        self.last_lt = int(lt[-1])
         imu_pos = np.flatnonzero(kinds == _IMU)
         dimu = cdr.decode_imu_any([batch[i].data for i in imu_pos.tolist()])
         temp = cdr.decode_temperature_any([batch[i].data
@@ -125,6 +140,11 @@ class _Replayer:
         change = np.flatnonzero(np.diff(kinds)) + 1
         for start, end in zip([0, *change.tolist()], [*change.tolist(), len(batch)],
                               strict=True):
+            if self.diag_next_ns is None:
+                self.diag_next_ns = int(lt[start]) + self.diag_period_ns
+            elif lt[start] >= self.diag_next_ns:  # what the node reports by then
+                n += self._release(int(lt[start]))
+                self._diagnostics(int(lt[start]))
             kind = int(kinds[start])
             if kind == _IMU:
                 c = end - start
@@ -141,7 +161,28 @@ class _Replayer:
                 else:
                     n += self._release(int(lt[k]))
                     self._gps(batch[k])
-        return n + self._release(_FOREVER if final else int(lt[-1]))
+        n += self._release(_FOREVER if final else int(lt[-1]))
+        if final:
+            self._diagnostics(int(lt[-1]))
+        return n
+
+    def _diagnostics(self, t_ns: int) -> None:
+        """The node's /diagnostics status as it stands, at log time ``t_ns``."""
+        from rclpy.serialization import serialize_message
+
+        from ins_common.ros.diagnostics import status_array
+        from ins_nav_core.nav_status import WARN, navigation_status
+
+        level, message, values = navigation_status(self.core)
+        values["gps_undecodable"] = self.gps_bad
+        if self.gps_bad:
+            level = WARN
+            message += f"; {self.gps_bad} GPS messages undecodable ({self.last_gps_error})"
+        arr = status_array(t_ns, level, f"{self.diag_name}: navigation", message,
+                           self.diag_hw, values)
+        self.bag.write(DIAG_TOPIC, serialize_message(arr), log_time_ns=t_ns)
+        self.diagnostics += 1
+        self.diag_next_ns = max(int(self.diag_next_ns or 0) + self.diag_period_ns, t_ns + 1)
 
     def _remember(self, lt: NDArray[np.int64], dimu: cdr.DecodedImu) -> int:
         """Keep log time and frame of the batch's IMU samples; returns the first one's tag."""
@@ -196,107 +237,6 @@ class _Replayer:
         except Exception as exc:  # a corrupt message is counted, never fatal
             self.gps_bad += 1
             self.last_gps_error = f"{m.topic}: {exc}"
-
-
-@dataclass(frozen=True)
-class InputTopics:
-    """The bag's topics the replay reads (None: not in the bag) and the output namespace."""
-
-    imu: str
-    temperature: str | None
-    fix: str | None
-    vel: str | None
-    namespace: str  # "" or "/robot1"
-
-    def out(self, name: str) -> str:
-        return f"{self.namespace}/{name}"
-
-    def read(self) -> list[str]:
-        return [t for t in (self.imu, self.temperature, self.fix, self.vel) if t]
-
-
-def choose_topics(types: dict[str, str], args: argparse.Namespace, what: str) -> InputTopics:
-    """The input topics: named by the options, else the graph's under any namespace (one
-    match; the IMU's namespace preferred), else the bag's only sensor_msgs/Imu for the IMU."""
-    imu = find_topic(types, "imu/data_raw", wanted=getattr(args, "imu_topic", None),
-                     option="--imu-topic", msgtype=IMU_TYPE, what=what)
-    if imu is None:
-        imus = sorted(t for t, ty in types.items() if ty == IMU_TYPE)
-        if len(imus) != 1:
-            listed = f" (IMU topics: {', '.join(imus)})" if imus else (
-                f" (topics: {', '.join(sorted(types)) or 'none'})")
-            raise InsError(f"{what} has no imu/data_raw topic{listed}: name one with "
-                           "--imu-topic")
-        imu = imus[0]
-        print(f"ins replay: no imu/data_raw; reading {imu}, the bag's only {IMU_TYPE}",
-              file=sys.stderr)
-    ns = namespace_of(imu, "imu/data_raw") if imu.endswith("imu/data_raw") else \
-        namespace_of(imu, "imu/" + imu.rsplit("/", 1)[-1])
-    temp = find_topic(types, "imu/temperature", wanted=getattr(args, "temperature_topic", None),
-                      option="--temperature-topic", msgtype="sensor_msgs/msg/Temperature",
-                      namespace=ns, what=what)
-    fix = find_topic(types, "gps/fix", wanted=getattr(args, "gps_topic", None),
-                     option="--gps-topic", msgtype="sensor_msgs/msg/NavSatFix", namespace=ns,
-                     what=what)
-    vel = find_topic(types, "gps/vel", wanted=getattr(args, "gps_vel_topic", None),
-                     option="--gps-vel-topic",
-                     msgtype="geometry_msgs/msg/TwistWithCovarianceStamped", namespace=ns,
-                     what=what)
-    return InputTopics(imu, temp, fix, vel, ns)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("input", help="input MCAP bag with imu/data_raw (and imu/temperature)")
-    parser.add_argument("--imu-topic", help="IMU input, sensor_msgs/Imu (default: imu/data_raw "
-                        "in any namespace, else the bag's only Imu topic)")
-    parser.add_argument("--temperature-topic",
-                        help="board temperature, sensor_msgs/Temperature (default: "
-                             "imu/temperature in the IMU's namespace or any)")
-    parser.add_argument("--gps-topic", help="GPS fixes, sensor_msgs/NavSatFix (default: gps/fix "
-                        "in the IMU's namespace or any)")
-    parser.add_argument("--gps-vel-topic", help="GPS velocity, TwistWithCovarianceStamped "
-                        "(default: gps/vel in the IMU's namespace or any)")
-    parser.add_argument("-o", "--output", required=True, help="output MCAP bag")
-    parser.add_argument("--preset", choices=PRESETS,
-                        help="a named configuration (config/presets/), applied before --params")
-    parser.add_argument("--params", help="ROS parameter file (/**: ros__parameters: ...)")
-    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                        help="override one strapdown_node parameter (repeatable)")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing output")
-    parser.add_argument("--compression", default="zstd", choices=("none", "lz4", "zstd"))
-    parser.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
-                        help="progress bar on stderr (auto: long bags on a terminal)")
-
-
-def load_params(params_file: str | None, sets: list[str],
-                preset: str | None = None) -> dict[str, Any]:
-    """The node's defaults, then the ``preset``, then ``params_file``, then ``NAME=VALUE``
-    overrides, validated."""
-    specs = {p.name: p for p in PARAMS}
-    values: dict[str, Any] = dict(load_node_params(config_path(PACKAGE, "strapdown_node.yaml")))
-    files = ([str(preset_path(preset))] if preset else []) + ([params_file] if params_file else [])
-    for path in files:
-        extra = load_node_params(path)
-        unknown = sorted(set(extra) - set(specs))
-        if unknown:
-            raise ConfigError(f"{path}: unknown strapdown_node parameters: "
-                              f"{', '.join(unknown)}")
-        values.update(extra)
-    for item in sets:
-        name, sep, text = item.partition("=")
-        name = name.strip()
-        if not sep or not name:
-            raise ConfigError(f"--set expects NAME=VALUE, got {item!r}")
-        if name not in specs:
-            raise ConfigError(f"--set: unknown strapdown_node parameter {name!r}")
-        try:
-            value = yaml.safe_load(text) if text.strip() else ""
-        except yaml.YAMLError:
-            raise ConfigError(f"--set {name}: cannot parse value {text!r}") from None
-        if specs[name].kind is str and not isinstance(value, str):
-            value = text
-        values[name] = value
-    return {name: validate_value(spec, values[name]) for name, spec in specs.items()}
 
 
 def _checked_topics(reader: BagReader, args: argparse.Namespace, src: Path) -> InputTopics:
@@ -355,7 +295,8 @@ def _report(core: NavCore, rp: _Replayer, n_in: int, n_out: int, elapsed: float,
           f"{n_out} solutions in {elapsed:.2f} s ({rate:,.0f} samples/s); "
           f"initialisations {c.initialisations}, refused {c.init_failures}, "
           f"rejected non-finite {c.rejected_nonfinite}, duplicate {c.rejected_duplicate}, "
-          f"resets gap {c.resets_gap} / backwards {c.resets_backwards}; wrote {out_path}")
+          f"resets gap {c.resets_gap} / backwards {c.resets_backwards}; "
+          f"{rp.diagnostics} /diagnostics statuses; wrote {out_path}")
     if c.initialisations == 0:
         why = core.last_event or "no data"
         print(f"ins replay: warning: the navigation never initialised ({why})", file=sys.stderr)
@@ -381,6 +322,7 @@ def run(args: argparse.Namespace) -> int:
                 bag.add_channel(chosen.out(topic), msgtype,
                                 [OfferedQos(depth=1, durability="transient_local")]
                                 if topic == "ins/datum" else qos)
+            bag.add_channel(DIAG_TOPIC, DIAG_TYPE, [OfferedQos(depth=10)])
             rp = _Replayer(core, bag, chosen, params)
             n_in, n_out = _replay(rp, reader.messages(topics), _progress_bar(args.progress, total))
             bag.add_metadata("ins_replay", {

@@ -40,7 +40,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from ins_common.config import config_path
 from ins_common.errors import ConfigError
-from ins_common.ros.diagnostics import OK, WARN, DiagnosticsPublisher
+from ins_common.ros.diagnostics import DiagnosticsPublisher
 from ins_common.ros.params import declare_parameters
 from ins_common.ros.qos import best_effort, latched, reliable
 from ins_common.ros.runner import run_node
@@ -50,6 +50,7 @@ from ins_nav_core.core import NavBlock, NavPhase
 from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
 from ins_nav_core.mounting import Frames, TfEncoder
+from ins_nav_core.nav_status import WARN, navigation_status
 from ins_nav_core.outputs import FrameTable, OutputStage
 from ins_nav_core.params import PACKAGE, PARAMS, build_core
 from ins_nav_core.ros_msgs import to_attitude, to_imu, to_odometry
@@ -249,24 +250,7 @@ class StrapdownNode(Node):
 
     def _publish_diagnostics(self) -> None:
         with self._lock:
-            st = self.core.status()
-            phase = self.core.phase
-            singular = self.core.near_singularity
-            t_last = self.core.t_prev_ns
-            temp_ok = t_last is not None and self.core.temperature_ok(t_last)
-            comp_wanted = self.core.comp_model is not None
-        level, message = OK, str(st["phase"])
-        if phase is not NavPhase.NAVIGATING:
-            level = WARN
-            if st["last_init"] and st["init_failures"]:
-                message += f" (last window: {st['last_init']})"
-        if singular:
-            level = WARN
-            message = "Euler mechanisation near pitch ±90°: stepping on a quaternion (singular)"
-        if comp_wanted and not temp_ok:
-            level = WARN
-            message += "; no imu/temperature: temperature compensation off"
-        st["temperature_stream"] = temp_ok
+            level, message, st = navigation_status(self.core)
         self._imu_loss.refresh(self._imu_sub)
         st["imu_input_lost"] = self._imu_loss.total
         st["imu_lost_events"], st["imu_sequence_gaps"] = (self._imu_loss.lost_events,

@@ -17,7 +17,7 @@ from rclpy.publisher import Publisher
 
 from ins_common.ros.qos import reliable
 
-__all__ = ["ERROR", "OK", "STALE", "WARN", "DiagnosticsPublisher"]
+__all__ = ["ERROR", "OK", "STALE", "WARN", "DiagnosticsPublisher", "status_array"]
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -46,15 +46,21 @@ class DiagnosticsPublisher:
     ) -> DiagnosticStatus:
         """One status; ``part`` (default: the publisher's) names what it is about."""
         node = self._node.get_fully_qualified_name().lstrip("/")
-        status = DiagnosticStatus(
-            level=bytes([level]) if isinstance(level, int) else level,
-            name=f"{node}: {part or self.part}",
-            message=message,
-            hardware_id=self._hardware_id,
-            values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()],
-        )
-        arr = DiagnosticArray()
-        arr.header.stamp = self._node.get_clock().now().to_msg()
-        arr.status = [status]
+        arr = status_array(self._node.get_clock().now().nanoseconds, level,
+                           f"{node}: {part or self.part}", message, self._hardware_id, values)
         self._pub.publish(arr)
-        return status
+        return arr.status[0]
+
+
+def status_array(stamp_ns: int, level: int | bytes, name: str, message: str, hardware_id: str,
+                 values: Mapping[str, object]) -> DiagnosticArray:
+    """A DiagnosticArray of one status stamped ``stamp_ns`` (the values as strings), as the
+    nodes publish it and ``ins replay`` writes it."""
+    arr = DiagnosticArray()
+    arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    arr.status = [DiagnosticStatus(
+        level=bytes([level]) if isinstance(level, int) else level,
+        name=name, message=message, hardware_id=hardware_id,
+        values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()],
+    )]
+    return arr
