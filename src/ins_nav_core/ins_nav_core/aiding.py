@@ -55,7 +55,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ins_nav_core.aiding_gps import GpsUpdates, skew
+from ins_nav_core.aiding_gps import GpsUpdates
 from ins_nav_core.aiding_history import Dynamic, StateHistory, order
 from ins_nav_core.aiding_types import (
     COV_UNKNOWN,
@@ -263,26 +263,33 @@ class Aiding(GpsUpdates, StateHistory):
         self._trim(t_ns)
 
     def _rest(self, keep: int) -> bool:
+        # Plain floats, cheapest test first (every aiding step runs this; numpy on 13 numbers
+        # cost 90 µs a step): the same conditions as the docstring of the module.
         d = self.dyn
+        cfg = self.config
         if len(d.steps) < keep:
             return False
-        tot = np.sum(d.steps, axis=0)
-        n = tot[0]
+        tot = d.steps[0].copy()
+        for x in d.steps[1:]:
+            tot += x
+        t = tot.tolist()
+        n = t[0]
         if n < 3:
             return False
-        mean = tot[1:7] / n
-        var = np.maximum(tot[7:13] / n - mean * mean, 0.0)
-        sa = math.sqrt(float(var[0:3].sum()))
-        sw = math.sqrt(float(var[3:6].sum()))
+        mean = [t[1 + i] / n for i in range(6)]
+        var = [max(t[7 + i] / n - mean[i] * mean[i], 0.0) for i in range(6)]
+        if not (math.sqrt(var[0] + var[1] + var[2]) < cfg.rest_accel_stddev_m_s2
+                and math.sqrt(var[3] + var[4] + var[5]) < cfg.rest_rate_stddev_rad_s):
+            return False
         s = self.core._st[0]
-        speed = float(np.linalg.norm(s["vel_enu_m_s"]))
-        use_k = s["comp_on"] != 0.0 and s["has_temp"] != 0
-        k = s["comp"][3:6] if use_k else 0.0
-        rate = float(np.linalg.norm(mean[3:6] - s["gyro_bias_rad_s"] - k))
-        return (sa < self.config.rest_accel_stddev_m_s2
-                and sw < self.config.rest_rate_stddev_rad_s
-                and speed < self.config.rest_max_speed_m_s
-                and rate < self.config.rest_max_rate_rad_s)
+        vx, vy, vz = s["vel_enu_m_s"].tolist()
+        if not math.sqrt(vx * vx + vy * vy + vz * vz) < cfg.rest_max_speed_m_s:
+            return False
+        b = s["gyro_bias_rad_s"].tolist()
+        k = (s["comp"][3:6].tolist() if s["comp_on"] != 0.0 and s["has_temp"] != 0
+             else [0.0, 0.0, 0.0])
+        w = [mean[3 + i] - b[i] - k[i] for i in range(3)]
+        return math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) < cfg.rest_max_rate_rad_s
 
     def _set_allowed(self) -> None:
         s = self.core._st[0]
@@ -308,16 +315,19 @@ class Aiding(GpsUpdates, StateHistory):
 
     def _nhc(self) -> None:
         """Non-holonomic constraint of a ground vehicle: lateral and vertical body velocity
-        ≈ 0. v_b = C_nbᵀ·v_n, so δv_b = C_nbᵀ·δv + C_nbᵀ·[v̂×]·φ."""
+        ≈ 0. v_b = C_nbᵀ·v_n, so δv_b = C_nbᵀ·δv + C_nbᵀ·[v̂×]·φ (row i of C_nbᵀ·[v̂×] is
+        c_i × v̂, c_i the column i of C_nb)."""
         s = self.core._st[0]
-        v = s["vel_enu_m_s"]
-        if float(np.linalg.norm(v)) < self.config.nhc_min_speed_m_s:
+        vx, vy, vz = s["vel_enu_m_s"].tolist()
+        if math.sqrt(vx * vx + vy * vy + vz * vz) < self.config.nhc_min_speed_m_s:
             return
-        ct = s["c_nb"].reshape(3, 3).T
+        c = s["c_nb"].tolist()  # row-major C_nb
         H = np.zeros((2, N_ERR))
-        H[:, 3:6] = ct[1:3]
-        H[:, 6:9] = (ct @ skew(v))[1:3]
-        r = -(ct @ v)[1:3]
+        r = np.empty(2)
+        for row, i in enumerate((1, 2)):
+            cx, cy, cz = c[i], c[3 + i], c[6 + i]  # column i of C_nb
+            H[row, 3:9] = (cx, cy, cz, cy * vz - cz * vy, cz * vx - cx * vz, cx * vy - cy * vx)
+            r[row] = -(cx * vx + cy * vy + cz * vz)
         R = np.eye(2) * self.config.nhc_sigma_m_s ** 2
         if self._update(H, r, R, gate=False) and not self._rerun:
             self.counters.nhc_updates += 1

@@ -75,8 +75,9 @@ class StateHistory:
     def _snapshot(self) -> None:
         core = self.core
         s = core._st
-        self._snaps.append((int(s[0]["t_prev_ns"]), s.copy(), core.errors.P.copy(),
-                            self.dyn.copy(), list(self._applied)))
+        # the record's bytes: copying and restoring a structured record costs 20-40 µs
+        self._snaps.append((int(s[0]["t_prev_ns"]), s.view(np.uint8).copy(),
+                            core.errors.P.copy(), self.dyn.copy(), list(self._applied)))
 
     def _trim(self, t_ns: int) -> None:
         horizon = t_ns - round(self.config.gps_max_age_s * 1e9)
@@ -106,7 +107,7 @@ class StateHistory:
         imu_all = np.concatenate(self._hist_imu) if self._hist_imu else np.zeros((0, 6))
         sel = t_all > t_snap
         t_re, imu_re = t_all[sel], imu_all[sel]
-        core._st[:] = st
+        core._st.view(np.uint8)[:] = st
         for f, v in keep.items():
             core._st[0][f] = v
         core.errors.P[:] = P
