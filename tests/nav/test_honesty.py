@@ -158,3 +158,28 @@ def test_the_tilt_covariance_of_a_tilted_board_covers_the_error() -> None:
     valid, out, _cov = run_aided(core, d, [], [])
     phi = _attitude_error(out, d, np.flatnonzero(valid)[[300, -1]])
     assert np.degrees(np.abs(phi[1, :2] - phi[0, :2])).max() < 0.3  # before: 1.2° in 54 s
+
+
+def test_a_car_pulling_away_from_rest_keeps_its_attitude() -> None:
+    """The rest detector decides on the window before each step, and the board's anti-alias
+    filters (2nd-order Butterworth, 50 Hz: 4.5 ms of delay) move the start of the car's 2 m/s²
+    just past a step boundary: for the first step of the drive the detector still says rest.
+    The righting's rest permission must not take that acceleration for tilt (before: 0.25° of
+    tilt at once, 4.2 m off 30 s after the start on these perfect but filtered sensors)."""
+    from scipy import signal
+
+    d = perfect_imu(make_trajectory("drive", rest_s=10.0), 40.0)
+    d.temp_c = np.full(len(d.t_ns), 25.0)
+    sos = signal.butter(2, 50.0, fs=300.0, output="sos")
+    for arr in (d.accel, d.rate):
+        for k in range(3):
+            arr[:, k] = signal.sosfilt(sos, arr[:, k], zi=signal.sosfilt_zi(sos) * arr[0, k])[0]
+    core = NavCore(make_aided_config(), compensation())
+    valid, out, _cov = run_aided(core, d, [], [])
+    assert d.truth is not None
+    at = np.array([round(t * 300) for t in (12.0, 16.0, 30.0)])
+    tilt = np.degrees(np.hypot(*_attitude_error(out, d, at)[:, :2].T))
+    assert tilt.max() < 0.05
+    t0 = int(np.argmax(valid))
+    i30 = t0 + 30 * 300
+    assert np.hypot(*(out[i30, 0:2] - d.truth.pos_n_m[i30, 0:2])) < 0.5

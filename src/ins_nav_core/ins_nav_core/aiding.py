@@ -286,10 +286,16 @@ class Aiding(GpsUpdates, StateHistory):
         if not math.sqrt(vx * vx + vy * vy + vz * vz) < cfg.rest_max_speed_m_s:
             return False
         b = s["gyro_bias_rad_s"].tolist()
-        k = (s["comp"][3:6].tolist() if s["comp_on"] != 0.0 and s["has_temp"] != 0
-             else [0.0, 0.0, 0.0])
-        w = [mean[3 + i] - b[i] - k[i] for i in range(3)]
-        return math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) < cfg.rest_max_rate_rad_s
+        k = (s["comp"].tolist() if s["comp_on"] != 0.0 and s["has_temp"] != 0
+             else [0.0] * 6)
+        w = [mean[3 + i] - b[i] - k[3 + i] for i in range(3)]
+        if not math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) < cfg.rest_max_rate_rad_s:
+            return False
+        # the corrected specific force of the window: the righting's rest permission holds
+        # while each sample's stays near it (righting._still)
+        ab = s["accel_bias_m_s2"].tolist()
+        s["rest_f_b"] = [mean[i] - ab[i] - k[i] for i in range(3)]
+        return True
 
     def _set_allowed(self) -> None:
         s = self.core._st[0]

@@ -185,6 +185,8 @@ class NavConfig:
         c["righting_holdoff_s"] = rc.holdoff_s
         c["righting_max_bias_rad_s"] = rc.max_bias_rad_s
         c["righting_innovation_rad"] = rc.innovation_gate_rad
+        c["righting_rest_tol_m_s2"] = (0.0 if self.aiding.righting_gate == "accel"
+                                       else 3.0 * self.aiding.rest_accel_stddev_m_s2)
         c["gap_threshold_s"] = self.gap_threshold_s
         c["plausible_accel_m_s2"] = self.plausible_accel_m_s2
         c["plausible_rate_rad_s"] = self.plausible_rate_rad_s

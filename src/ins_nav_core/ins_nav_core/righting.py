@@ -19,7 +19,8 @@ The loop assumes the board is not accelerating. It is gated off (the rate drift 
 frozen, no pull) while |‖f‖ − g| > ``accel_gate_m_s2`` or ‖ω‖ > ``rate_gate_rad_s``, and for
 ``holdoff_s`` after either condition ends. While gated, the attitude follows the gyros alone.
 With ``righting_gate: rest`` the loop is also held off unless the rest detector of
-:mod:`ins_nav_core.aiding` says the board is still (``righting_allowed`` of the state): a
+:mod:`ins_nav_core.aiding` says the board is still (``righting_allowed`` of the state, and the
+sample's specific force is near the mean of the window called rest, ``_still``): a
 vehicle accelerating forward changes ‖f‖ by only √(a² + g²) − g (0.2 m/s² for 2 m/s²), under
 the gate, and would otherwise be taken for a tilt. ``righting_gate: innovation`` (the default)
 keeps the loop working while the board turns about a fixed point, as an AHRS does: no rate
@@ -68,13 +69,12 @@ def correction(s: Any, cfg: Any, fx: float, fy: float, fz: float, wx: float, wy:
     norm = math.sqrt(fx * fx + fy * fy + fz * fz)
     quiet = abs(norm - g) <= cfg["righting_accel_gate_m_s2"] and norm > 0.0
     inn = cfg["righting_innovation_rad"]
+    allowed = s["righting_allowed"] != 0.0 and _still(s, cfg, fx, fy, fz)
     if inn > 0.0:  # righting_gate: innovation
-        quiet = quiet and (s["righting_allowed"] != 0.0
-                           or _innovation_ok(s, fx / norm, fy / norm, fz / norm, inn))
+        quiet = quiet and (allowed or _innovation_ok(s, fx / norm, fy / norm, fz / norm, inn))
     else:
         rg = cfg["righting_rate_gate_rad_s"]
-        quiet = (quiet and wx * wx + wy * wy + wz * wz <= rg * rg
-                 and s["righting_allowed"] != 0.0)
+        quiet = quiet and wx * wx + wy * wy + wz * wz <= rg * rg and allowed
     if not quiet:
         s["righting_holdoff_s"] = cfg["righting_holdoff_s"]
     elif s["righting_holdoff_s"] > 0.0:
@@ -107,6 +107,21 @@ def correction(s: Any, cfg: Any, fx: float, fy: float, fz: float, wx: float, wy:
     b[1] = min(lim, max(-lim, b[1] - ki * ey))
     b[2] = min(lim, max(-lim, b[2] - ki * ez))
     return kp * ex - b[0], kp * ey - b[1], kp * ez - b[2]
+
+
+@register_jitable
+def _still(s: Any, cfg: Any, fx: float, fy: float, fz: float) -> bool:
+    """The rest detector decides on the window before each step, so the first samples of a
+    start from rest are still called rest: its permission holds only while the specific force
+    stays within ``righting_rest_tol_m_s2`` (3× the detector's threshold) of the mean of the
+    window it called rest (a car pulling away at 2 m/s² is refused at once; before, the loop
+    pulled toward its 11° for a step: 0.25° of tilt, 4 m after 30 s)."""
+    tol = cfg["righting_rest_tol_m_s2"]
+    if tol <= 0.0:
+        return True
+    m = s["rest_f_b"]
+    dx, dy, dz = fx - m[0], fy - m[1], fz - m[2]
+    return dx * dx + dy * dy + dz * dz <= tol * tol
 
 
 @register_jitable

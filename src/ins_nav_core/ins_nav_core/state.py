@@ -57,6 +57,7 @@ NAV_STATE = np.dtype([
     ("comp_on", F8),  # compensation applies (a reference temperature was taken)
     ("righting_on", F8),
     ("righting_allowed", F8),  # 0.0: the motion gate of the aiding holds the loop off
+    ("rest_f_b", F8, (3,)),  # mean specific force of the window the rest detector called rest
     ("t_prev_ns", np.int64),
     ("t_temp_ns", np.int64),  # stamp of the latest applied temperature
     ("has_temp", np.int64),
@@ -72,6 +73,9 @@ NAV_CONFIG = np.dtype([
     ("righting_holdoff_s", F8),
     ("righting_max_bias_rad_s", F8),
     ("righting_innovation_rad", F8),  # > 0: righting_gate innovation (no rate gate)
+    # > 0: the rest detector's permission holds only while the specific force stays this close
+    # to the rest window's mean (the detector decides a step late)
+    ("righting_rest_tol_m_s2", F8),
     ("n_estimated", F8),  # error states the filter corrects (the rest are considered only)
     ("gap_threshold_s", F8),
     ("plausible_accel_m_s2", F8),  # |f| per axis above this: not a measurement
