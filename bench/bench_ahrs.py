@@ -7,7 +7,9 @@ the defaults (``config/strapdown_node.yaml``, no GPS) and the paper's presets �
 the same rest: the board's initial attitude is the truth's, as ours is by the initialisation
 window). Figure: the RMS of the tilt error (angle between the estimated and the true vertical,
 heading left out) from the end of the initialisation window to the end. Scenarios: static_level
-(60 s), gyrating (60 s, ±70°), turntable (60 s, 30°/s about the vertical), drive (130 s).
+(60 s), static_tilted (60 s at bank 5°, pitch 10°: set down tilted), gyrating (60 s, ±70°),
+turntable (60 s, 30°/s about the vertical), drive (130 s). The ahrs filters start from the true
+attitude (on a still board they then drift toward what the accelerometer offsets show).
 
     INS_BENCH_SEEDS=5 python bench/run.py -k 'ahrs_*'
 """
@@ -28,7 +30,8 @@ sys.path.insert(0, str(HERE.parent / "tests" / "nav"))
 
 import navdata  # noqa: E402
 
-SCENARIOS = {"static_level": 60.0, "gyrating": 60.0, "turntable": 60.0, "drive": 130.0}
+SCENARIOS = {"static_level": 60.0, "static_tilted": 60.0, "gyrating": 60.0, "turntable": 60.0,
+             "drive": 130.0}
 OURS = {"defaults": {}, "paper_regulated": {"righting": True},
         "paper_unregulated": {"righting": False}}
 
@@ -90,6 +93,12 @@ def _figures(scenario: str) -> list[Figure]:
 def ahrs_static_level() -> list[Figure]:
     """Tilt RMS at rest, 60 s: ours vs ahrs Madgwick/Mahony."""
     return _figures("static_level")
+
+
+@case("ahrs_static_tilted")
+def ahrs_static_tilted() -> list[Figure]:
+    """Tilt RMS at rest on a board set down tilted, 60 s: ours vs ahrs Madgwick/Mahony."""
+    return _figures("static_tilted")
 
 
 @case("ahrs_gyrating")

@@ -10,6 +10,10 @@ navigation (the drive starts 5 s after it), and the core's cost per sample with 
 including the roll-backs of the late measurements, the Python block loop and the rest
 detector) against the same core with the paper preset (no aiding) on the same data.
 No peer filter (pyins or similar) is run here yet.
+
+``aiding_nogps_budget``: the no-GPS drive's error 30 s after the start of navigation with groups
+of the board file's sensor errors switched off (zeroed in a copy of ``board_eth2000.yaml``) and
+on a perfect IMU — where the error comes from.
 """
 
 from __future__ import annotations
@@ -97,3 +101,64 @@ def aiding_drive_gps() -> list[Figure]:
                float(np.median([r[1] for r in runs])), "µs", float(np.median(plain)),
                "paper preset, same data", "≤ 15 µs"),
     ]
+
+
+# Error groups of the board file zeroed for the no-GPS budget (every sensor's keys of that name).
+_BUDGET = {
+    "the board as it is": (),
+    "without white noise (no dither of the 12-bit steps)": ("noise_density",),
+    "without turn-on offsets, scale factors, misalignment, non-linearity": (
+        "turn_on_bias_sigma", "scale_factor_sigma", "misalignment_sigma_deg", "nonlinearity_fs"),
+    "without bias instability": ("bias_instability_sigma",),
+    "every sensor error off (12-bit steps and filters only)": (
+        "noise_density", "bias_instability_sigma", "scale_factor_sigma", "turn_on_bias_sigma",
+        "misalignment_sigma_deg", "nonlinearity_fs", "temp_static_ticks_per_c",
+        "temp_dynamic_ticks_per_c_s", "scale_factor_tempco_per_c", "noise_c"),
+}
+
+
+def _nogps_h30(seed: int, board: Path | None) -> float:
+    """Horizontal error 30 s after the start of navigation, no GPS, the defaults; ``board``
+    None: a perfect IMU (the trajectory's own specific force and rate)."""
+    from ins_nav_core.core import NavCore
+
+    if board is None:
+        d = navdata.perfect_imu(navdata.make_trajectory("drive", rest_s=10.0), 70.0)
+        d.temp_c = np.full(len(d.t_ns), 25.0)
+    else:
+        saved, navdata.BOARD_YAML = navdata.BOARD_YAML, board
+        try:
+            d = navdata.sim_board_imu("drive", 70.0, seed=seed, rest_s=10.0)
+        finally:
+            navdata.BOARD_YAML = saved
+    core = NavCore(navdata.make_aided_config(), navdata.compensation())
+    valid, out, _cov = navdata.run_aided(core, d, [], [], latency_s=0.1)
+    assert d.truth is not None
+    h = np.hypot(*(out[:, 0:2] - d.truth.pos_n_m[:, 0:2]).T)
+    t = d.t_ns * 1e-9
+    return float(h[round((t[np.argmax(valid)] + 30.0) * 300)])
+
+
+@case("aiding_nogps_budget")
+def aiding_nogps_budget() -> list[Figure]:
+    """Where the no-GPS drive error comes from: the same drive with groups of the board's
+    errors switched off in its board file, and on a perfect IMU."""
+    import re
+    import tempfile
+
+    seeds = range(int(os.environ.get("INS_BENCH_SEEDS", "5")))
+    text = Path(navdata.BOARD_YAML).read_text()
+    figs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, (label, keys) in enumerate(_BUDGET.items()):
+            board = Path(tmp) / f"board{i}.yaml"
+            t = text
+            for key in keys:
+                t = re.sub(rf"(\n\s+{key}:\s*)[-0-9.e]+", r"\g<1>0.0", t)
+            board.write_text(t)
+            figs.append(Figure(f"no GPS, 30 s: {label}",
+                               float(np.median([_nogps_h30(s, board) for s in seeds])), "m",
+                               None, "", "< 3 m" if not keys else ""))
+    figs.append(Figure("no GPS, 30 s: a perfect IMU (the trajectory's own values)",
+                       _nogps_h30(0, None), "m", None, "", ""))
+    return figs

@@ -180,6 +180,24 @@ def test_gps_without_imu_is_counted_not_used() -> None:
     assert core.aiding.counters.fixes == 1
 
 
+def test_no_gps_driving_the_defaults_stay_within_3_m_for_30_s() -> None:
+    """No GPS at all on the drive (accelerations, 90° and 180° turns), the defaults: < 3 m
+    30 s after the start of navigation and < 30 m after 60 s, median of five boards (seeds);
+    before the righting's rest permission checked the sample: 5.0 m and 22.8 m."""
+    h30, h60 = [], []
+    for seed in range(5):
+        d = sim_board_imu("drive", 70.0, seed=seed, rest_s=10.0)
+        core = NavCore(make_aided_config(), compensation())
+        valid, out, _ = run_aided(core, d, [], [], latency_s=0.1)
+        assert d.truth is not None
+        h = np.hypot(*(out[:, 0:2] - d.truth.pos_n_m[:, 0:2]).T)
+        t0 = int(np.argmax(valid))
+        h30.append(float(h[t0 + 30 * RATE]))
+        h60.append(float(h[min(len(h) - 1, t0 + 60 * RATE)]))
+    assert float(np.median(h30)) < 3.0, h30
+    assert float(np.median(h60)) < 30.0, h60
+
+
 def test_zero_velocity_updates_hold_a_resting_board() -> None:
     """No GPS, at rest for 300 s: drift < 1 m, speed < 0.02 m/s."""
     d = sim_board_imu("static_level", 300.0, seed=3)
