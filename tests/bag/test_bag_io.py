@@ -3,12 +3,14 @@ metadata; files cut short; corrupt and unwritable files (pure, no ROS graph)."""
 
 from __future__ import annotations
 
+import argparse
 import os
 import resource
 import signal
 import subprocess
 import sys
 import textwrap
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -20,12 +22,14 @@ from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import Imu, Temperature
 
+from ins_bag import mcap_records as rec
 from ins_bag.errors import BagFormatError, BagWriteError
 from ins_bag.info import bag_info, format_info
 from ins_bag.qos import OfferedQos, dump_qos, parse_qos
 from ins_bag.reader import BagReader
-from ins_bag.recover import recover
+from ins_bag.recover import add_arguments, recover, run
 from ins_bag.rosmsg import read_messages, write_message
+from ins_bag.schema import message_definition
 from ins_bag.writer import BagWriter, header_stamp_ns
 
 N_IMU = 3000
@@ -301,3 +305,187 @@ def test_full_disk_keeps_what_was_flushed(tmp_path: Path) -> None:
         assert r.message_count >= flushed
     report = recover(path, tmp_path / "fixed.mcap")
     assert report.messages >= flushed
+
+
+# -- Reader cases found by the mutation run of ins_bag.reader (docs/mutation.md) ----------------
+# Hand-made files (ins_bag.mcap_records), as other writers may lay them out: loose messages,
+# chunks out of log-time order or overlapping with equal times, channels sharing a topic.
+# Each message's data is its log time, so the order read is the order checked.
+
+
+def _msg(t: int, cid: int = 1) -> bytes:
+    return rec.message(cid, 0, T0_NS + t, T0_NS + t, t.to_bytes(8, "little"))
+
+
+def _chunk(ts: list[int], cid: int = 1) -> bytes:
+    data = b"".join(_msg(t, cid) for t in ts)
+    return rec.chunk(T0_NS + min(ts), T0_NS + max(ts), len(data), zlib.crc32(data), "", data)
+
+
+def _handmade(path: Path, data: list[bytes], channels: list[bytes] | None = None,
+              closed: bool = True) -> Path:
+    """Header, a Temperature schema, channel 1 (/imu/temperature) or ``channels``, ``data``,
+    Data End and a Footer without summary (the reader scans the file); not ``closed``: the
+    file ends inside the last record of ``data``, as a recorder killed mid-write leaves it."""
+    schema = rec.schema(1, "sensor_msgs/msg/Temperature", "ros2msg",
+                        message_definition("sensor_msgs/msg/Temperature").encode())
+    chans = channels or [rec.channel(1, 1, "/imu/temperature", "cdr", {})]
+    body = rec.MAGIC + rec.header("ros2", "hand-made") + schema + b"".join(chans) + b"".join(data)
+    path.write_bytes(body + rec.data_end() + rec.footer(0, 0, 0) + rec.MAGIC if closed
+                     else body[:-5])
+    return path
+
+
+def _times(r: BagReader, **kw: int | bool) -> list[int]:
+    out = []
+    for m in r.messages(**kw):  # type: ignore[arg-type]
+        t = int.from_bytes(m.data, "little")
+        assert m.log_time_ns == T0_NS + t and m.topic == "/imu/temperature"
+        out.append(t)
+    return out
+
+
+@pytest.mark.parametrize("written", [[10, 20, 30, 40, 50], [30, 10, 40, 20, 50]])
+def test_unchunked_file_time_window(tmp_path: Path, written: list[int]) -> None:
+    """Loose messages (no chunks), in order or not: ``start_ns <= log_time < end_ns``."""
+    path = _handmade(tmp_path / "loose.mcap", [_msg(t) for t in written])
+    with BagReader(path) as r:
+        assert not r.indexed and not r.problems and r.message_count == 5
+        assert _times(r) == [10, 20, 30, 40, 50]
+        assert _times(r, start_ns=T0_NS + 20, end_ns=T0_NS + 40) == [20, 30]
+        assert _times(r, start_ns=T0_NS + 40) == [40, 50]
+        assert _times(r, log_time_order=False) == written
+
+
+def test_loose_messages_between_chunks_in_log_time_order(tmp_path: Path) -> None:
+    path = _handmade(tmp_path / "mixed.mcap", [_msg(10), _chunk([5, 30]), _msg(20)])
+    with BagReader(path) as r:
+        assert r.message_count == 4
+        assert _times(r) == [5, 10, 20, 30]
+        assert _times(r, log_time_order=False) == [10, 5, 30, 20]
+
+
+def test_a_chunk_out_of_log_time_order_is_sorted(tmp_path: Path) -> None:
+    path = _handmade(tmp_path / "unsorted.mcap", [_chunk([30, 10, 20]), _chunk([40, 45])])
+    with BagReader(path) as r:
+        assert _times(r) == [10, 20, 30, 40, 45]
+        assert _times(r, log_time_order=False) == [30, 10, 20, 40, 45]
+
+
+@pytest.mark.timeout(30)  # a merge that stops making progress at a tie loops forever
+def test_overlapping_chunks_with_equal_times_are_merged(tmp_path: Path) -> None:
+    """Two chunks overlapping in time with a message at the same log time in each (a bag
+    grouped by topic, two topics sampled together): merged in log-time order."""
+    path = _handmade(tmp_path / "ties.mcap", [_chunk([0, 10, 20]), _chunk([5, 10, 20])])
+    with BagReader(path) as r:
+        got = [(m.log_time_ns - T0_NS, m.data) for m in r.messages()]
+    assert [t for t, _ in got] == [0, 5, 10, 10, 20, 20]
+
+
+def test_channels_sharing_a_topic_are_counted_together(tmp_path: Path) -> None:
+    chans = [rec.channel(1, 1, "/imu/temperature", "cdr", {}),
+             rec.channel(2, 1, "/imu/temperature", "cdr", {})]
+    path = _handmade(tmp_path / "two.mcap", [_chunk([1, 2, 3], cid=1),
+                                             _chunk([4, 5, 6, 7, 8], cid=2)], chans)
+    with BagReader(path) as r:
+        assert r.message_counts() == {"/imu/temperature": 8} and r.message_count == 8
+        assert _times(r) == [1, 2, 3, 4, 5, 6, 7, 8]
+
+
+def test_foreign_encodings_name_every_channel_that_is_not_ros2(tmp_path: Path) -> None:
+    chans = [rec.channel(1, 1, "/imu/temperature", "cdr", {}),
+             rec.channel(2, 0, "/cbor", "cbor", {}),  # sorts before "cdr"
+             rec.channel(3, 0, "/json", "json", {}),
+             rec.channel(4, 0, "/raw", "cdr", {})]  # CDR without a schema: still ROS 2
+    path = _handmade(tmp_path / "enc.mcap", [_msg(1)], chans)
+    with BagReader(path) as r:
+        assert r.foreign_encodings() == {"/cbor": "cbor / no schema",
+                                         "/json": "json / no schema"}
+        assert r.foreign_encodings(["cbor", "/imu/temperature"]) == {"/cbor": "cbor / no schema"}
+        assert r.foreign_encodings(["/imu/temperature", "raw"]) == {}
+
+
+def test_qos_and_definition_are_those_of_the_topic_asked(tmp_path: Path) -> None:
+    path = tmp_path / "two.mcap"
+    with BagWriter(path, "none") as w:  # channels in reverse alphabetical order
+        w.add_channel("/imu/temperature", "sensor_msgs/msg/Temperature", [OfferedQos(depth=100)])
+        w.add_channel("/imu/data_raw", "sensor_msgs/msg/Imu", [OfferedQos(depth=2000)])
+    with BagReader(path) as r:
+        for topic, depth, field in (("/imu/data_raw", 2000, "angular_velocity"),
+                                    ("imu/data_raw", 2000, "angular_velocity"),
+                                    ("/imu/temperature", 100, "float64 temperature"),
+                                    ("imu/temperature", 100, "float64 temperature")):
+            assert r.qos(topic)[0].depth == depth
+            encoding, text = r.definition(topic)
+            assert encoding == "ros2msg" and field in text
+        with pytest.raises(BagFormatError, match="no topic '/imu/data'"):
+            r.qos("/imu/data")
+
+
+# -- Recovery cases found by the mutation run of ins_bag.recover (docs/mutation.md) --------------
+
+
+def test_recover_copies_every_metadata_record_but_the_old_rosbag2(tmp_path: Path) -> None:
+    """The old ``rosbag2`` record is replaced by a fresh one; every other record is copied,
+    wherever it is in the file (``mcap add metadata`` appends after the rosbag2 record)."""
+    src = _handmade(tmp_path / "meta.mcap", [
+        _msg(1), rec.metadata("rosbag2", {"serialized_metadata": "old"}),
+        rec.metadata("board_calibration", {"gain.adxl": "2.2"}),
+        rec.metadata("zz_notes", {"who": "bench"}), _msg(2)])
+    recover(src, tmp_path / "fixed.mcap")
+    with BagReader(tmp_path / "fixed.mcap") as r:
+        assert r.metadata["board_calibration"] == [{"gain.adxl": "2.2"}]
+        assert r.metadata["zz_notes"] == [{"who": "bench"}]
+        assert len(r.metadata["rosbag2"]) == 1
+        assert r.metadata["rosbag2"][0]["serialized_metadata"] != "old"
+        assert _times(r) == [1, 2]
+
+
+def test_recover_refuses_to_write_over_its_source(tmp_path: Path) -> None:
+    src = _handmade(tmp_path / "cut.mcap", [_msg(1), _msg(2)], closed=False)
+    before = src.read_bytes()
+    with pytest.raises(BagWriteError, match="must not overwrite the damaged one"):
+        recover(src, tmp_path / "." / "cut.mcap", overwrite=True)
+    assert src.read_bytes() == before
+
+
+@pytest.mark.parametrize(("written", "asked", "out"), [
+    ("none", None, "none"), ("lz4", None, "lz4"), ("zstd", "none", "none"),
+    (None, None, "zstd")])  # no chunks at all: zstd
+def test_recover_keeps_the_input_compression_unless_told(tmp_path: Path, written: str | None,
+                                                         asked: str | None, out: str) -> None:
+    src = tmp_path / "in.mcap"
+    if written is None:
+        _handmade(src, [_msg(1), _msg(2)], closed=False)
+    else:
+        with BagWriter(src, written) as w:
+            w.add_channel("/imu/temperature", "sensor_msgs/msg/Temperature")
+            for i in range(3):
+                w.write("/imu/temperature", serialize_message(temperature(i)), T0_NS + i)
+    report = recover(src, tmp_path / "out.mcap", compression=asked)
+    with BagReader(tmp_path / "out.mcap") as r:
+        assert r.compressions() == [out] and r.message_count == report.messages > 0
+
+
+def test_recover_refuses_a_topic_that_is_not_ros2(tmp_path: Path) -> None:
+    src = _handmade(tmp_path / "json.mcap", [_msg(1)],
+                    [rec.channel(1, 0, "/json", "json", {})])
+    with pytest.raises(BagFormatError, match=r"1 topic\(s\) are not ROS 2 CDR .*/json: json"):
+        recover(src, tmp_path / "out.mcap")
+    assert not (tmp_path / "out.mcap").exists()
+
+
+def test_ins_recover_command_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    with pytest.raises(SystemExit) as e:
+        parser.parse_args([str(tmp_path / "cut.mcap")])  # -o is required
+    assert e.value.code == 2
+    assert "-o/--output" in capsys.readouterr().err
+    src = _handmade(tmp_path / "cut.mcap", [_msg(1), _msg(2), _msg(3)], closed=False)
+    args = parser.parse_args([str(src), "-o", str(tmp_path / "fixed.mcap")])
+    assert run(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith(f"ins recover: {src}: the file is cut short at byte")
+    assert lines[1:] == [f"ins recover: wrote {tmp_path / 'fixed.mcap'}: 2 messages on 1 topics",
+                         "  /imu/temperature: 2"]

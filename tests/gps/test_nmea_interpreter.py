@@ -436,3 +436,56 @@ def test_a_clock_standing_still_without_fix_still_gives_a_message_per_epoch() ->
     out += dec.poll(T0 + 5 * S)
     assert len(out) == 4 and all(f.status == FixStatus.NO_FIX for f in out)
     assert dec.counters.late_sentences == 0
+
+
+# -- Found by the mutation run of ins_gps_bridge.nmea (docs/mutation.md) -------------------------
+
+
+def test_a_split_epoch_widens_the_quiet_gap_past_its_pause() -> None:
+    """An epoch closed too early by quiet (its RMC came 300 ms after its GGA): the pause that
+    split it counts, so the next epoch is not closed by quiet until 1.5 x 300 ms have passed
+    — and then it is."""
+    it = NmeaInterpreter(InterpreterConfig(epoch_gap_s=0.1))
+    assert it.feed_line(with_checksum(GGA), T0) == []
+    assert len(it.poll(T0 + 200_000_000)) == 1  # closed by the 0.1 s gap: too early
+    assert it.feed_line(with_checksum(RMC_23), T0 + 300_000_000) == []  # the rest, late
+    t1 = T0 + S
+    assert it.feed_line(with_checksum(GGA.replace("123519", "123520")), t1) == []
+    assert it.counters.late_sentences == 1
+    assert it.poll(t1 + 400_000_000) == []  # 0.1 s gap no more: 1.5 x 300 ms
+    fixes = it.poll(t1 + 500_000_000)
+    assert len(fixes) == 1 and fixes[0].utc_time_of_day_s == pytest.approx(45320.0)
+
+
+def test_a_qzss_talker_counts_as_gps_next_to_another_system() -> None:
+    f = one([GGA.replace("GPGGA", "GAGGA"), "QZGSV,1,1,01,193,61,048,44"])
+    assert f.service == Service.GALILEO | Service.GPS
+
+
+def test_proprietary_sentences_are_told_apart_by_their_message_id() -> None:
+    """A u-blox epoch RMC, PUBX,00, GGA, PUBX,04: the learned last sentence is PUBX,04, not
+    any PUBX (which would end the epoch at PUBX,00 and lose its GGA as late)."""
+    dec = GpsStreamDecoder()
+    out: list[tuple[int, int, GpsFix]] = []
+    for k in range(5):
+        hms = f"1235{19 + k}.00"
+        epoch = [f"GPRMC,{hms},A,4807.038,N,01131.000,E,022.4,084.4,230394,003.1,W,A",
+                 f"PUBX,00,{hms},4807.038000,N,01131.000000,E,545.4,G3,2.1,2.0,0.007,77.52,"
+                 "0.007,,0.92,1.19,0.77,9,0,0",
+                 f"GPGGA,{hms},4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,",
+                 f"PUBX,04,{hms},230394,045319.00,1196,15D,1930035,-2660.664,43"]
+        for i, b in enumerate(epoch):
+            t = T0 + k * S + i * 10_000_000
+            out += [(k, i, f) for f in dec.feed((with_checksum(b) + "\r\n").encode(), t)]
+    out += [(5, 0, f) for f in dec.flush()]
+    assert len(out) == 5 and dec.counters.late_sentences == 0
+    assert all(set(f.sentence_types) == {"RMC", "GGA"} and f.num_sats == 8 for *_, f in out)
+    # once learned (two epochs ending alike), each fix is out at its epoch's PUBX,04
+    assert [(k, i) for k, i, _ in out[2:]] == [(2, 3), (3, 3), (4, 3)]
+    assert dec.interpreter.clock.learned()["epoch_last_sentence"] == "PUBX,04"
+
+
+def test_known_sentences_not_used_are_counted_as_ignored() -> None:
+    _, dec = decode([GGA, "GPGSV,1,1,01,02,61,048,44", "GPTXT,01,01,02,ANTSTATUS=OK", RMC_23])
+    c = dec.counters
+    assert (c.sentences, c.sentences_ok, c.ignored) == (4, 4, 2)
