@@ -159,6 +159,11 @@
     # Rest: largest mean corrected rotation rate over the window, rad/s, range 0 .. 1 (a
     # turntable at a constant 30 °/s is as quiet as a board at rest, but turning).
     rest_max_rate_rad_s: 0.05
+    # Rest: largest horizontal component of the mean corrected specific force over the window
+    # (at rest it is gravity along the estimated vertical), m/s², widened by 3 g·σ of the tilt,
+    # range 0 .. 10 (a car braking smoothly to a stop is as quiet as a board at rest, but
+    # decelerating: a zero-velocity update there is wrong by its speed).
+    rest_max_horizontal_accel_m_s2: 0.3
     # Zero-velocity update standard deviation, m/s, range 1e-4 .. 10.
     zupt_sigma_m_s: 0.02
     # Zero-rate update standard deviation, rad/s, range 1e-5 .. 1 (½ ADC step ≈ 0.0016).

@@ -183,3 +183,22 @@ def test_a_car_pulling_away_from_rest_keeps_its_attitude() -> None:
     t0 = int(np.argmax(valid))
     i30 = t0 + 30 * 300
     assert np.hypot(*(out[i30, 0:2] - d.truth.pos_n_m[i30, 0:2])) < 0.5
+
+
+def test_a_car_braking_smoothly_to_a_stop_is_not_taken_for_rest() -> None:
+    """A constant deceleration is as quiet as rest and, at the end of a stop, below the rest
+    detector's speed limit: a zero-velocity update there is wrong by the remaining speed (the
+    live drive demo showed 0.6 m/s of error after the final stop, then 0.85 m/s until the GPS
+    reset it). The mean specific force must be vertical for rest."""
+    d = perfect_imu(make_trajectory("drive", rest_s=10.0), 130.0)
+    d.temp_c = np.full(len(d.t_ns), 25.0)
+    assert d.truth is not None
+    core = NavCore(make_aided_config(), compensation())
+    valid, out, _cov = run_aided(core, d, [], [])
+    speed = np.linalg.norm(d.truth.vel_n_m_s, axis=1)
+    moving = np.flatnonzero(speed > 0.01)
+    stop = int(moving[-1])  # the car's final stop
+    win = slice(stop - 3 * 300, min(len(speed), stop + 5 * 300))
+    err = np.linalg.norm(out[win, 3:6] - d.truth.vel_n_m_s[win], axis=1)
+    assert valid[win].all()
+    assert err.max() < 0.1, err.max()

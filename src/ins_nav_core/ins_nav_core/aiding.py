@@ -14,7 +14,9 @@ Measurements (all at their own stamp):
 - **GPS velocity** (``gps/vel``, ENU): H = [0, I, 0, 0, 0, 0], R from the message.
 - **Zero velocity and zero angular rate** (ZUPT/ZARU) when the rest detector fires: the
   standard deviations of the raw accelerometers and gyros over ``rest_window_s`` are below their
-  thresholds, the mean corrected rate below ``rest_max_rate_rad_s`` (a turntable at constant
+  thresholds, the mean corrected specific force vertical within
+  ``rest_max_horizontal_accel_m_s2`` (+ 3 g·σ of the tilt; a car braking smoothly to a stop is
+  quiet too), the mean corrected rate below ``rest_max_rate_rad_s`` (a turntable at constant
   rate is quiet too) and the estimated speed below ``rest_max_speed_m_s`` (a car at constant
   speed on a smooth road is quiet too). ZARU: the corrected rate at rest is the gyro offset
   error (y = ω̂ = δb_g, H = [0, 0, 0, 0, I, 0]). With ``righting_gate: rest`` the righting loop
@@ -291,11 +293,20 @@ class Aiding(GpsUpdates, StateHistory):
         w = [mean[3 + i] - b[i] - k[3 + i] for i in range(3)]
         if not math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) < cfg.rest_max_rate_rad_s:
             return False
-        # the corrected specific force of the window: the righting's rest permission holds
-        # while each sample's stays near it (righting._still)
+        # the corrected specific force of the window: at rest it is gravity along the estimated
+        # vertical (a smooth braking to a stop is quiet too, but its force is not vertical)
         ab = s["accel_bias_m_s2"].tolist()
-        s["rest_f_b"] = [mean[i] - ab[i] - k[i] for i in range(3)]
-        return True
+        f = [mean[i] - ab[i] - k[i] for i in range(3)]
+        c = s["c_nb"].tolist()
+        fe = c[0] * f[0] + c[1] * f[1] + c[2] * f[2]
+        fn = c[3] * f[0] + c[4] * f[1] + c[5] * f[2]
+        lim = (cfg.rest_max_horizontal_accel_m_s2
+               + 3.0 * self.core.config.gravity_m_s2 * math.sqrt(max(float(s["tilt_var_rad2"]),
+                                                                      0.0)))
+        if not math.sqrt(fe * fe + fn * fn) < lim:
+            return False
+        s["rest_f_b"] = f  # the righting's rest permission holds while each sample's stays
+        return True         # near it (righting._still)
 
     def _set_allowed(self) -> None:
         s = self.core._st[0]

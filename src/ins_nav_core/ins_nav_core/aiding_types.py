@@ -28,6 +28,7 @@ class AidingConfig:
     rest_rate_stddev_rad_s: float = 0.01
     rest_max_speed_m_s: float = 0.5
     rest_max_rate_rad_s: float = 0.05
+    rest_max_horizontal_accel_m_s2: float = 0.3
     zupt_sigma_m_s: float = 0.02
     zaru_sigma_rad_s: float = 0.002
     gps_gate_chi2: float = 16.3

@@ -110,6 +110,8 @@ PARAMS: list[Param] = [
     Param("rest_max_speed_m_s", float, "rest: max estimated speed, m/s", min=0.0, max=10.0),
     Param("rest_max_rate_rad_s", float, "rest: max mean corrected rate, rad/s", min=0.0,
           max=1.0),
+    Param("rest_max_horizontal_accel_m_s2", float,
+          "rest: max horizontal mean specific force, m/s^2", min=0.0, max=10.0),
     Param("zupt_sigma_m_s", float, "zero-velocity update std dev, m/s", min=1e-4, max=10.0),
     Param("zaru_sigma_rad_s", float, "zero-rate update std dev, rad/s", min=1e-5, max=1.0),
     Param("gps_gate_chi2", float, "innovation gate (normalised innovation squared)", min=0.1,
@@ -279,6 +281,8 @@ class NavConfig:
                 rest_rate_stddev_rad_s=float(p.get("rest_rate_stddev_rad_s", 0.01)),
                 rest_max_speed_m_s=float(p.get("rest_max_speed_m_s", 0.5)),
                 rest_max_rate_rad_s=float(p.get("rest_max_rate_rad_s", 0.05)),
+                rest_max_horizontal_accel_m_s2=float(
+                    p.get("rest_max_horizontal_accel_m_s2", 0.3)),
                 zupt_sigma_m_s=float(p.get("zupt_sigma_m_s", 0.02)),
                 zaru_sigma_rad_s=float(p.get("zaru_sigma_rad_s", 0.002)),
                 gps_gate_chi2=float(p.get("gps_gate_chi2", 16.3)),
