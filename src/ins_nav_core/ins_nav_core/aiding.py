@@ -264,6 +264,15 @@ class Aiding(GpsUpdates, StateHistory):
         d.next_step_ns = t_ns + round(cfg.step_s * 1e9)
         self._trim(t_ns)
 
+    def _window_totals(self) -> Float:
+        """The rest window's sums (n, Σx 6, Σx² 6) over its steps (a few; adding them one by
+        one is cheaper than numpy's sum of a list)."""
+        steps = self.dyn.steps
+        tot = steps[0].copy()
+        for x in steps[1:]:
+            tot += x
+        return tot
+
     def _rest(self, keep: int) -> bool:
         # Plain floats, cheapest test first (every aiding step runs this; numpy on 13 numbers
         # cost 90 µs a step): the same conditions as the docstring of the module.
@@ -271,10 +280,7 @@ class Aiding(GpsUpdates, StateHistory):
         cfg = self.config
         if len(d.steps) < keep:
             return False
-        tot = d.steps[0].copy()
-        for x in d.steps[1:]:
-            tot += x
-        t = tot.tolist()
+        t = self._window_totals().tolist()
         n = t[0]
         if n < 3:
             return False
@@ -314,9 +320,9 @@ class Aiding(GpsUpdates, StateHistory):
                                         or self.dyn.at_rest) else 0.0  # rest, innovation
 
     def _zupt(self) -> None:
-        core, cfg, d = self.core, self.config, self.dyn
+        core, cfg = self.core, self.config
         s = core._st[0]
-        tot = np.sum(d.steps, axis=0)
+        tot = self._window_totals()
         mean_rate = tot[4:7] / tot[0]
         use_k = s["comp_on"] != 0.0 and s["has_temp"] != 0
         k = s["comp"][3:6] if use_k else np.zeros(3)
