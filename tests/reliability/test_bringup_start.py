@@ -55,3 +55,23 @@ def test_bag_and_navigation_start_at_the_first_sample(procs: ProcessManager,
     # the first output follows the initialisation window that began at the node's first sample
     lead = odom[0] - imu[0] - window_ns
     assert -0.5 * period_ns <= lead <= 1.5 * period_ns, lead / period_ns
+
+
+@pytest.mark.integration
+@pytest.mark.timeout(120)
+def test_duration_counts_seconds_of_data_not_of_start_up(procs: ProcessManager,
+                                                         tmp_path: Path) -> None:
+    """``--duration 7`` is 7 s of samples in the bag and 2 s of navigation after the 5 s
+    initialisation, however long the start-up took (it was counted from the command's start:
+    beside two busy processes 4 of 20 bring-ups of 15 s never navigated)."""
+    bag = tmp_path / "run.mcap"
+    ins = str(repo_root() / "ros2_ws" / "install" / "ins_bringup" / "lib" / "ins_bringup" / "ins")
+    prog = launch(procs, [ins, "bringup", "--record", str(bag), "--no-gps", "--duration", "7",
+                          "--work-dir", str(tmp_path / "work")], "foreground", tmp_path,
+                  "bringup")
+    assert prog.wait(90.0) == 0, prog.proc.output()
+    with BagReader(bag) as r:
+        imu = [header_stamp_ns(m.data) for m in r.messages(["/imu/data_raw"])]
+        odom = [header_stamp_ns(m.data) for m in r.messages(["/ins/odom"])]
+    assert imu and (imu[-1] - imu[0]) / 1e9 >= 6.5, (imu[-1] - imu[0]) / 1e9 if imu else None
+    assert odom and (odom[-1] - odom[0]) / 1e9 >= 1.5

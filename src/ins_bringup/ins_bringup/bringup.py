@@ -196,6 +196,7 @@ def running_graph(opts: BringupOptions, work_dir: Path, stop: Any = None) -> Ite
         graph.start_delay_s = min(MAX_START_DELAY_S,
                                   max(SIM_START_DELAY_S, 2.0 * startup_s + DISCOVERY_S))
         start_time_s = 0.0 if opts.hardware else time.time() + graph.start_delay_s
+        graph.data_start = time.monotonic() + (0.0 if opts.hardware else graph.start_delay_s)
         with sim_receiver(opts, work_dir / "gps_pty", start_time_s) as port:
             for spec in graph_specs(opts, port, start_time_s):
                 if spec.executable in SOURCES:
@@ -233,7 +234,8 @@ def add_arguments(p: argparse.ArgumentParser, demo: bool = False) -> None:
         p.add_argument("--baud", type=int, help="GPS serial speed (default from config)")
         p.add_argument("--record", type=Path, help="record all topics to this MCAP bag")
         p.add_argument("--duration", type=float, default=None,
-                       help="stop after this many seconds (default: run until Ctrl-C)")
+                       help="stop after this many seconds of data, counted from the first "
+                            "sample (start-up not included; default: run until Ctrl-C)")
         p.add_argument("--scenario", default="static_level", choices=SCENARIOS,
                        help="simulated scenario (default static_level)")
         p.add_argument("--seed", type=int, default=0, help="seed of the simulation")
@@ -326,7 +328,6 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise ConfigError(f"--duration must be > 0, got {args.duration}")
     mode = "hardware" if opts.hardware else f"simulation ({opts.scenario})"
-    t0 = time.monotonic()
     # SIGINT (even when it arrived ignored), SIGTERM and SIGHUP stop the graph in order.
     with StopSignals("ins bringup") as stop, running_graph(opts, args.work_dir, stop) as graph:
         if args.foxglove:  # the Foxglove server beside the graph (ins_cockpit.foxglove_live)
@@ -335,8 +336,11 @@ def run(args: argparse.Namespace) -> int:
                                  args=("foxglove", "--port", str(args.foxglove_port), *ns)))
         print(f"ins bringup: {mode}; " + ", ".join(p.name for p in graph.procs)
               + f"; logs in {graph.log_dir}; Ctrl-C stops", flush=True)
+        # --duration counts from the first sample (simulated t = 0, start_delay_s after the
+        # sources' start; on hardware the sources' start), however long the start-up took.
+        end = None if args.duration is None else graph.data_start + args.duration
         while not stop.requested:
-            if args.duration is not None and time.monotonic() - t0 >= args.duration:
+            if end is not None and time.monotonic() >= end:
                 break
             dead = graph.wait_any_exit(0.2)
             if dead is not None:

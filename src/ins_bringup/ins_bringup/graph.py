@@ -149,6 +149,8 @@ class Graph:
         self.exit_codes: dict[str, int] = {}
         #: From starting the sources to simulated t = 0 (set by the bring-up), s.
         self.start_delay_s = 0.0
+        #: time.monotonic() of the first sample (set by the bring-up when it starts the sources)
+        self.data_start = time.monotonic()
 
     def __enter__(self) -> Graph:
         return self
