@@ -218,6 +218,14 @@
     queue_depth: 10000
     # Publish the outputs for every n-th IMU sample (1 = every sample), range 1 .. 1000.
     publish_every: 1
+    # Highest rate of each output, Hz (0 = at every published solution). Of the solutions
+    # published, a topic takes the first one in each period of the stamp grid, so the live node
+    # and ins replay send the same messages. /tf follows ins/odom. ins/attitude is the display
+    # topic (the cockpit draws at 20-30 Hz); the full attitude is in ins/odom and imu/data at
+    # every sample. range 0 .. 100000.
+    odom_rate_hz: 0.0
+    imu_data_rate_hz: 0.0
+    attitude_rate_hz: 50.0
     # Period of the /diagnostics status, s, range 0.1 .. 60.
     diagnostics_period_s: 1.0
     # ins/initialize answers "data stopped" when no IMU sample came for this long, s,

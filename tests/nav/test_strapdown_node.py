@@ -17,6 +17,7 @@ import pytest
 from navdata import gps_measurements, perfect_imu, sim_board_imu
 from rosnav import node_rig
 
+from ins_nav_core.outputs import RateGate
 from ins_sim.trajectory import make_trajectory
 
 pytest.importorskip("rclpy")
@@ -87,8 +88,15 @@ def test_node_publishes_the_contract_outputs() -> None:
         # Every sample taken: the node's outputs are final (one per sample after the window)
         # and all of them arrived (none lost, none more).
         assert diag.settled(len(t)) == expected
-        assert rig.wait_for(lambda: len(rig.imu) >= expected and len(rig.att) >= expected, 15.0)
-        assert len(rig.odom) == len(rig.imu) == len(rig.att) == expected
+        # ins/attitude at its default 50 Hz: the first solution of each 20 ms of stamps
+        sent = np.asarray(t[-expected:], dtype=np.int64)
+        att_stamps = sent[RateGate(50.0).select(sent)].tolist()
+        assert abs(len(att_stamps) - expected / 6) <= 2
+        assert rig.wait_for(lambda: len(rig.imu) >= expected
+                            and len(rig.att) >= len(att_stamps), 15.0)
+        assert len(rig.odom) == len(rig.imu) == expected
+        assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rig.att] == \
+            att_stamps
         o = rig.odom[-1]
         assert o.header.frame_id == "odom" and o.child_frame_id == "base_link"
         stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rig.odom]
@@ -231,7 +239,9 @@ def test_replay_gives_the_live_solution(tmp_path: Path) -> None:
     with BagReader(bag_out) as r:
         counts = r.message_counts()
         offline = [deserialize_message(m.data, Odometry) for m in r.messages(["/ins/odom"])]
-    assert counts["/ins/odom"] == counts["/imu/data"] == counts["/ins/attitude"] == len(offline)
+    assert counts["/ins/odom"] == counts["/imu/data"] == len(offline)
+    sent = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in offline])
+    assert counts["/ins/attitude"] == len(RateGate(50.0).select(sent))  # its default rate
     with node_rig(mechanisation="quaternion", diagnostics_period_s=0.1) as rig:
         diag = Diagnostics(rig)
         # At the board's own rate, as daq_node publishes (a burst faster than the node can

@@ -45,7 +45,7 @@ from ins_nav_core.core import NavCore
 from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
 from ins_nav_core.mounting import Frames
-from ins_nav_core.outputs import FrameTable, OutputStage
+from ins_nav_core.outputs import FrameTable, OutputStage, TopicRates
 from ins_nav_core.params import build_core
 from ins_nav_core.replay_args import (
     InputTopics,
@@ -97,6 +97,7 @@ class _Replayer:
         fr = Frames.from_params(params)
         self.out = OutputStage(fr.odom, fr.base, int(params["publish_every"]),
                                float(params["fix_rate_hz"]), imu_frame=fr.imu,
+                               rates=TopicRates.from_params(params),
                                mounting=fr.mounting)
         self.frames = FrameTable()
         # per input sample (tag = its number): log time and frame id, kept while it may be held
@@ -201,12 +202,21 @@ class _Replayer:
             rows = tags - self.base
             enc = self.out.encode(blk, [self.frames.names[f] for f in self.fr[rows].tolist()])
             c = len(enc.odom)
-            if c:
-                lt = self.lt[rows[enc.index]]
-                datas: list[bytes] = [b""] * (3 * c)
-                datas[0::3], datas[1::3], datas[2::3] = enc.odom, enc.imu, enc.attitude
-                self.bag.write_many(self.out_order * c, datas, np.repeat(lt, 3))
-                m += c
+            if enc.aligned:  # every topic at the same solutions
+                if c:
+                    lt = self.lt[rows[enc.odom_index]]
+                    datas: list[bytes] = [b""] * (3 * c)
+                    datas[0::3], datas[1::3], datas[2::3] = enc.odom, enc.imu, enc.attitude
+                    self.bag.write_many(self.out_order * c, datas, np.repeat(lt, 3))
+            else:  # per-topic rates: in sample order, odom before imu/data before attitude
+                at = np.concatenate([enc.odom_index, enc.imu_index, enc.attitude_index])
+                kind = np.repeat(np.arange(3), [c, len(enc.imu), len(enc.attitude)])
+                order = np.lexsort((kind, at))
+                all_data = [*enc.odom, *enc.imu, *enc.attitude]
+                self.bag.write_many([self.out_order[k] for k in kind[order].tolist()],
+                                    [all_data[i] for i in order.tolist()],
+                                    self.lt[rows[at[order]]])
+            m += c
             gps = self.out.gps_messages(blk, enc.index, self.core.aiding.datum, self.gps_frame)
             if gps:
                 from rclpy.serialization import serialize_message

@@ -51,7 +51,7 @@ from ins_nav_core.gps_msgs import fix_from_msg, velocity_from_msg
 from ins_nav_core.hold import TemperatureHold
 from ins_nav_core.mounting import Frames, TfEncoder
 from ins_nav_core.nav_status import WARN, navigation_status
-from ins_nav_core.outputs import FrameTable, OutputStage
+from ins_nav_core.outputs import FrameTable, OutputStage, TopicRates
 from ins_nav_core.params import PACKAGE, PARAMS, build_core
 from ins_nav_core.ros_msgs import to_attitude, to_imu, to_odometry
 from ins_nav_core.step import warm_up
@@ -79,7 +79,8 @@ class StrapdownNode(Node):
         self.frames = fr = Frames.from_params(p)
         self._out = OutputStage(fr.odom, fr.base, int(p["publish_every"]),
                                 float(p["fix_rate_hz"]), imu_frame=fr.imu,
-                                mounting=fr.mounting, publish_tf=fr.publish_tf)
+                                mounting=fr.mounting, publish_tf=fr.publish_tf,
+                                rates=TopicRates.from_params(p))
         self._hold = TemperatureHold(self.core, float(p["temperature_sync_wait_s"]))
         self._frames = FrameTable()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -213,12 +214,22 @@ class StrapdownNode(Node):
     def _publish(self, tags: np.ndarray, blk: NavBlock) -> None:
         names = self._frames.names
         enc = self._out.encode(blk, [names[f] for f in tags.tolist()])
-        for i in range(len(enc.odom)):
-            self.pub_odom.publish(enc.odom[i])
-            self.pub_imu.publish(enc.imu[i])
-            self.pub_att.publish(enc.attitude[i])
-            if enc.tf:
-                self.pub_tf.publish(enc.tf[i])
+        if enc.aligned:  # every topic at the same solutions
+            for i in range(len(enc.odom)):
+                self.pub_odom.publish(enc.odom[i])
+                self.pub_imu.publish(enc.imu[i])
+                self.pub_att.publish(enc.attitude[i])
+                if enc.tf:
+                    self.pub_tf.publish(enc.tf[i])
+        else:  # per-topic rates
+            for i in range(len(enc.odom)):
+                self.pub_odom.publish(enc.odom[i])
+                if enc.tf:
+                    self.pub_tf.publish(enc.tf[i])
+            for data in enc.imu:
+                self.pub_imu.publish(data)
+            for data in enc.attitude:
+                self.pub_att.publish(data)
         for topic, _, msg in self._out.gps_messages(blk, enc.index, self.core.aiding.datum,
                                                     self._gps_frame):
             (self.pub_datum if topic == "ins/datum" else self.pub_fix).publish(msg)
