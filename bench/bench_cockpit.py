@@ -202,6 +202,20 @@ def cockpit_live() -> Iterable[Figure]:
         again, cpu_again = lat.window_with_cpu(WINDOW_S, nav.pid)
         without += again
         nav_cpu_without = (nav_cpu_without + cpu_again) / 2
+        # the baseline of the cockpit's own cost: ins/attitude at every sample (the default
+        # before attitude_rate_hz), one WebSocket client
+        procs.stop(nav)
+        procs.stop(daq)  # again from the drive's rest, where the navigation initialises
+        daq = procs.start("ins_daq_driver", "daq_node", [
+            "--ros-args", "-p", "backend:=sim", "-p", "sim_scenario:=drive",
+            "-p", "rate_hz:=300.0"], name="daq_node_2")
+        nav = procs.start("ins_nav_core", "strapdown_node", [
+            "--ros-args", "-p", "attitude_rate_hz:=0.0"], name="strapdown_full_rate")
+        lat.flowing(nav)
+        cockpit = procs.start("ins_bringup", "ins", [
+            "cockpit", "--port", "0", "--param", "update_rate_hz=20.0"], name="cockpit_full")
+        url = _wait_output(cockpit, r"ins cockpit: (http://\S+)").group(1)
+        full = _ws_window(url, WINDOW_S, lat, {"cockpit": cockpit.pid, "nav": nav.pid})
         del daq
     finally:
         lat.close()
@@ -209,7 +223,9 @@ def cockpit_live() -> Iterable[Figure]:
         ros.close()
     with_ = ws["odom_latency_ms"]
     yield Figure("cockpit CPU at 20 Hz, one WebSocket client", ws["cpu"]["cockpit"],
-                 "% of one core", goal="<= 5")
+                 "% of one core", baseline=full["cpu"]["cockpit"],
+                 baseline_name="the same, ins/attitude at every sample (attitude_rate_hz 0)",
+                 goal="<= 5")
     yield Figure("WebSocket frames per second (20 Hz)", ws["ws_frames_per_s"], "1/s",
                  goal=">= 20")
     yield Figure("ins/odom stamp to arrival p50, with the cockpit", _pct(with_, 0.5), "ms",
