@@ -6,15 +6,17 @@ from __future__ import annotations
 
 import math
 from types import SimpleNamespace
+from typing import cast
 
 import numpy as np
 import pytest
+import yaml
 from scipy import signal
 
 from harness import repo_root
 from ins_common.errors import ConfigError
-from ins_daq_driver.board import Board, load_board
-from ins_daq_driver.sim_source import SimBoard, SimSource, TemperatureProfile
+from ins_daq_driver.board import Board, load_board, parse_board
+from ins_daq_driver.sim_source import SimBoard, SimSource, TemperatureProfile, TruthSampler
 from ins_sim.trajectory import make_trajectory
 
 G = 9.80665
@@ -269,3 +271,68 @@ def test_sim_source_generating_ahead_keeps_every_sample(board: Board) -> None:
     np.testing.assert_array_equal(volts, ref)
     assert len(volts) == math.floor(now[0] * 500.0 / 1e9) + 1
     assert src.stats().samples == len(volts)
+
+
+# ------------------------------------------- cases the mutation run of sim_source found untested
+
+
+def _constant_truth(f_imu: list[float], w_imu: list[float]) -> TruthSampler:
+    """A truth sampler holding one specific force (m/s²) and rate (rad/s) in imu_link."""
+
+    def sample(t: np.ndarray) -> SimpleNamespace:
+        n = len(t)
+        return SimpleNamespace(specific_force_b_m_s2=np.tile(f_imu, (n, 1)),
+                               rate_b_rad_s=np.tile(w_imu, (n, 1)))
+
+    return cast(TruthSampler, sample)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_each_triad_has_its_own_misalignment(board: Board, seed: int) -> None:
+    """A rate about board z leaks into the x and y gyros through the gyro triad's misalignment
+    (``misalign[1]``), a specific force along board z into the x and y accelerometers through
+    the accelerometer triad's (``misalign[0]``); same seed, so every other error cancels."""
+    g = board.gravity_m_s2
+    w = math.radians(30.0)  # imu z = board z
+
+    def run(f_z: float, w_z: float) -> tuple[SimBoard, np.ndarray]:
+        sim = SimBoard(board, _constant_truth([0.0, 0.0, f_z], [0.0, 0.0, w_z]), 300.0, seed,
+                       quantise=False)
+        return sim, sim.generate(300)[1]
+
+    sim, base = run(g, 0.0)
+    _, spun = run(g, w)
+    _, pushed = run(2.0 * g, 0.0)
+    v_per_unit = np.array([c.v_per_unit for c in board.channels])
+    # 25 °C: no temperature terms; the bow nonlinearity of a 0.3 °/s cross-rate is ~1e-5 °/s
+    gyro_dps = (spun - base)[:, 3:5] / v_per_unit[3:5]
+    expected_dps = (1.0 + sim.scale_error[3:5]) * sim.misalign[1][0:2, 2] * 30.0
+    np.testing.assert_allclose(gyro_dps, np.broadcast_to(expected_dps, gyro_dps.shape), atol=1e-3)
+    accel_g = (pushed - base)[:, 0:2] / v_per_unit[0:2]
+    expected_g = (1.0 + sim.scale_error[0:2]) * sim.misalign[0][0:2, 2] * 1.0
+    np.testing.assert_allclose(accel_g, np.broadcast_to(expected_g, accel_g.shape), atol=1e-4)
+
+
+@pytest.mark.parametrize("air_c", [45.0, 5.0])
+def test_the_quadratic_temperature_drift_is_per_degree_squared(board: Board, air_c: float) -> None:
+    """``temp_static_ticks_per_c2`` (0 in the shipped board file, a user's may set it): a2 · ΔT²
+    ADC ticks on every inertial channel, the same 20 ticks 20 °C above and below 25 °C."""
+    data = yaml.safe_load(board.source_text)
+    for s in data["sensors"].values():
+        s["temp_static_ticks_per_c2"] = 0.05
+    curved = parse_board(data)
+    prof = TemperatureProfile(kind="constant", start_c=air_c)
+
+    def run(b: Board) -> np.ndarray:
+        return SimBoard(b, make_trajectory("static_level").sample, 300.0, seed=3,
+                        temperature=prof, quantise=False).generate(300)[1]
+
+    ticks = (run(curved) - run(board))[:, :6] / board.lsb_v
+    np.testing.assert_allclose(ticks, 0.05 * (air_c - 25.0) ** 2, atol=1e-6)
+
+
+@pytest.mark.parametrize("field", ["tau_s", "hold_s", "ramp_c_per_min", "step_c"])
+@pytest.mark.parametrize("value", [0.0, -0.5])
+def test_profile_times_ramp_and_step_must_be_positive(field: str, value: float) -> None:
+    with pytest.raises(ConfigError, match="must be > 0"):
+        TemperatureProfile(kind="chamber", **{field: value})

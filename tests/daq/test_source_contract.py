@@ -6,10 +6,13 @@ from __future__ import annotations
 import itertools
 import time
 from collections.abc import Callable, Iterator
+from types import SimpleNamespace
+from typing import Any
 
+import nidaqmx.errors
 import numpy as np
 import pytest
-from fake_nidaqmx import FakeDevice, make_fake, signal_at
+from fake_nidaqmx import FakeDevice, FakeReader, make_fake, signal_at
 
 from harness import repo_root
 from ins_common.errors import SourceUnavailableError
@@ -213,3 +216,117 @@ def test_fake_is_shaped_like_the_real_package() -> None:
     assert issubclass(nidaqmx.errors.DaqNotFoundError, nidaqmx.errors.Error)
     real_task_attrs = {"ai_channels", "timing", "in_stream", "start", "stop", "close"}
     assert real_task_attrs <= set(dir(nidaqmx.Task))
+
+
+# ------------------------------------ NI cases the mutation run of nidaqmx_source found untested
+
+
+def _with_reader(dev: FakeDevice, reader: type[FakeReader]) -> Any:
+    fake = make_fake(dev)
+    fake.stream_readers = SimpleNamespace(AnalogMultiChannelReader=reader)
+    return fake
+
+
+def test_ni_blocks_queued_while_nobody_reads_are_all_delivered(board: Board) -> None:
+    """Nobody reads (a stalled node): three chunks, an overrun, then chunks again queue up.
+    After stop, read() hands them all out: the contiguous ones merged into one block,
+    the rest after the gap in a second block, then None."""
+    dev = FakeDevice(overrun_at_read=3, overrun_gap_s=0.3)
+    src = NidaqmxSource(board, "Dev1", 1000.0, read_period_s=0.02, daq=make_fake(dev))
+    try:
+        src.start(T0_NS)
+        deadline = time.monotonic() + 20.0  # a condition, not a fixed time: loaded machines
+        while not (src.stats().overruns == 1 and src.stats().samples > 60) \
+                and time.monotonic() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.1)
+    finally:
+        src.stop()  # data already queued is kept
+    st = src.stats()
+    blocks = []
+    while (b := src.read()) is not None:
+        blocks.append(b)
+    assert st.overruns == 1 and st.dropped_samples > 0
+    assert [b.first_index for b in blocks] == [0, 60 + st.dropped_samples]
+    assert len(blocks[0]) == 60 and sum(len(b) for b in blocks) == st.samples
+    np.testing.assert_allclose(blocks[0].volts.T, signal_at(np.arange(60), 7))
+    for b in blocks:
+        idx = np.arange(b.first_index, b.first_index + len(b))
+        np.testing.assert_array_equal(b.t_ns, T0_NS + np.rint(idx * 1e9 / src.rate_hz))
+
+
+def test_ni_a_driver_read_of_no_samples_delivers_no_block(board: Board) -> None:
+    """A read that returns 0 samples (nothing acquired) adds nothing: read() gives None, never
+    an empty block."""
+
+    class EmptyAfterThree(FakeReader):
+        def read_many_sample(self, data: np.ndarray, number_of_samples_per_channel: int = -1,
+                             timeout: float = 10.0) -> int:
+            if self.task.reads >= 3:
+                self.task.reads += 1
+                time.sleep(0.005)
+                return 0
+            return super().read_many_sample(data, number_of_samples_per_channel, timeout)
+
+    src = NidaqmxSource(board, "Dev1", 500.0, read_period_s=0.02,
+                        daq=_with_reader(FakeDevice(), EmptyAfterThree))
+    try:
+        src.start(T0_NS)
+        blocks = _collect(src, 0.4)
+    finally:
+        src.stop()
+    assert all(len(b) > 0 for b in blocks)
+    assert sum(len(b) for b in blocks) == src.stats().samples == 30  # 3 reads of 10 samples
+
+
+def test_ni_stop_waits_for_a_read_in_progress_before_closing_the_task(board: Board) -> None:
+    """A driver read that stop does not interrupt (it returns only at its own timeout, here
+    1.5 s): stop waits for the reader (up to read period + timeout + 1 s = 2.02 s) and closes
+    the task only after the read has returned."""
+    seen: dict[str, bool] = {}
+
+    class Stuck(FakeReader):
+        def read_many_sample(self, data: np.ndarray, number_of_samples_per_channel: int = -1,
+                             timeout: float = 10.0) -> int:
+            if self.task.reads >= 2:
+                self.task.reads += 1
+                time.sleep(1.5)
+                seen["closed during the read"] = self.task.closed
+                raise nidaqmx.errors.DaqError("Wait Until Done did not indicate all samples "
+                                              "were acquired.", -200284)
+            return super().read_many_sample(data, number_of_samples_per_channel, timeout)
+
+    dev = FakeDevice()
+    src = NidaqmxSource(board, "Dev1", 500.0, read_period_s=0.02, timeout_s=1.0,
+                        daq=_with_reader(dev, Stuck))
+    src.start(T0_NS)
+    deadline = time.monotonic() + 2.0
+    while dev.tasks[0].reads < 3 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert dev.tasks[0].reads == 3, "the stuck read did not begin"
+    src.stop()
+    while "closed during the read" not in seen and time.monotonic() < deadline + 3.0:
+        time.sleep(0.01)
+    assert seen == {"closed during the read": False}
+    assert dev.tasks[0].closed
+
+
+def test_ni_default_read_period_is_50_ms(board: Board) -> None:
+    """Without ``read_period_s`` the driver is asked for 50 ms of samples per read (50 at
+    1 kHz), with the read period plus the 2 s ``timeout_s`` as its timeout."""
+    calls: list[tuple[int, float]] = []
+
+    class Recording(FakeReader):
+        def read_many_sample(self, data: np.ndarray, number_of_samples_per_channel: int = -1,
+                             timeout: float = 10.0) -> int:
+            calls.append((number_of_samples_per_channel, timeout))
+            return super().read_many_sample(data, number_of_samples_per_channel, timeout)
+
+    src = NidaqmxSource(board, "Dev1", 1000.0, daq=_with_reader(FakeDevice(), Recording))
+    try:
+        src.start(T0_NS)
+        blocks = _collect(src, 0.3)
+    finally:
+        src.stop()
+    assert calls and all(c == (50, pytest.approx(2.05)) for c in calls)
+    assert blocks and all(len(b) % 50 == 0 for b in blocks)
