@@ -33,8 +33,8 @@ class NavOutput:
     accel_cov: list[float]
 
 
-@dataclass(frozen=True, slots=True)
-class NavBlock:
+@dataclass(slots=True)  # not frozen: a frozen dataclass's __init__ costs 0.66 µs, a sixth of
+class NavBlock:         # a single-sample add_imu_block (bench nav_core_per_sample)
     """Solutions of a block of samples (:meth:`NavCore.add_imu_block`), row ``i`` for input ``i``.
 
     ``valid[i]`` is False where the sample gave no solution (initialising, rejected). ``out``
