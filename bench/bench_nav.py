@@ -170,7 +170,9 @@ def replay_throughput() -> list[Figure]:
         paper_run_s = float(res.stdout.strip().splitlines()[-1].split()[1])
         out = Path(tmp) / "out.mcap"
         with BagReader(out) as r:
-            msgs = [(m.topic, m.data, m.log_time_ns) for m in r.messages()]
+            # the navigation outputs (replay also writes /diagnostics, 1 Hz, left out here)
+            outs = ["/" + topic for topic in replay.OUT_TOPICS]
+            msgs = [(m.topic, m.data, m.log_time_ns) for m in r.messages(outs)]
         with BagWriter(Path(tmp) / "w.mcap", compression="zstd", fsync=False) as bag:
             for topic, msgtype in replay.OUT_TOPICS.items():
                 bag.add_channel("/" + topic, msgtype)
@@ -191,7 +193,7 @@ def replay_throughput() -> list[Figure]:
                 bag.write_many(topics[i:i + step], datas[i:i + step], lts[i:i + step])
             write_many = n / (time.perf_counter() - t0)
     figs += [
-        Figure("ins replay, 3 outputs per sample (steady state, 300 s bag)", n / run_s,
+        Figure("ins replay, defaults (steady state, 300 s bag)", n / run_s,
                "samples/s", baseline=base, baseline_name="read + rclpy deserialise only",
                goal=">= 100000"),
         Figure("ins replay (write_many) vs the same with a write per message", n / run_s,
@@ -204,8 +206,8 @@ def replay_throughput() -> list[Figure]:
         Figure("start-up: imports + numba cache load", startup_s, "s"),
         Figure("read + decode (ins_nav_core.cdr)", fast_read, "samples/s", baseline=base,
                baseline_name="read + rclpy deserialise only"),
-        Figure("BagWriter.write of the 3 outputs alone", write_only, "samples/s"),
-        Figure("BagWriter.write_many of the 3 outputs alone", write_many, "samples/s",
+        Figure("BagWriter.write of the outputs alone", write_only, "samples/s"),
+        Figure("BagWriter.write_many of the outputs alone", write_many, "samples/s",
                baseline=write_only, baseline_name="BagWriter.write per message"),
     ]
     return figs
