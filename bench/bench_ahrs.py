@@ -9,7 +9,10 @@ window). Figure: the RMS of the tilt error (angle between the estimated and the 
 heading left out) from the end of the initialisation window to the end. Scenarios: static_level
 (60 s), static_tilted (60 s at bank 5°, pitch 10°: set down tilted), gyrating (60 s, ±70°),
 turntable (60 s, 30°/s about the vertical), drive (130 s). The ahrs filters start from the true
-attitude (on a still board they then drift toward what the accelerometer offsets show).
+attitude (on a still board they then drift toward what the accelerometer offsets show, and
+away from it by what their uncorrected gyro offsets push). Static scenarios also show the tilt
+of the accelerometers' mean vertical: at rest a tilt and an accelerometer offset cannot be told
+apart, so this is the floor of any filter without GPS. Each scenario also gives the worst seed.
 
     INS_BENCH_SEEDS=5 python bench/run.py -k 'ahrs_*'
 """
@@ -74,6 +77,11 @@ def tilt_rms(scenario: str, seed: int) -> dict[str, float]:
         f = cls(gyr=d.rate, acc=d.accel, frequency=300.0, q0=q0)
         err = _tilt_err_deg(_up_body_from_quat(np.asarray(f.Q)), up_true)
         res[name] = float(np.sqrt(np.mean(err[start:] ** 2)))
+    if scenario.startswith("static"):
+        # the vertical the accelerometers show at rest (mean over the run): what any filter
+        # without GPS converges to, since at rest a tilt and an accelerometer offset look alike
+        res["accelerometer vertical"] = float(_tilt_err_deg(
+            d.accel.mean(axis=0)[None, :], up_true[:1])[0])
     return res
 
 
@@ -83,10 +91,14 @@ def _figures(scenario: str) -> list[Figure]:
     med = {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
     best = min(med["madgwick"], med["mahony"])
     peer = "madgwick" if med["madgwick"] <= med["mahony"] else "mahony"
-    return [Figure(f"{scenario}: tilt RMS, {k}", v, "deg", best if k in OURS else None,
+    figs = [Figure(f"{scenario}: tilt RMS, {k}", v, "deg", best if k in OURS else None,
                    f"ahrs {peer} (better of the two)" if k in OURS else "",
                    "≤ the better AHRS" if k == "defaults" else "")
             for k, v in med.items()]
+    for k in ("defaults", "madgwick", "mahony"):
+        figs.append(Figure(f"{scenario}: tilt RMS of the worst seed, {k}",
+                           max(r[k] for r in runs), "deg"))
+    return figs
 
 
 @case("ahrs_static_level")
