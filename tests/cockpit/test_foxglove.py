@@ -46,10 +46,19 @@ async def _first_message(port: int, topic: str) -> tuple[dict[str, Any], bytes]:
                 data = json.loads(msg.data)
                 if data.get("op") == "advertise":
                     channels.update({c["topic"]: c for c in data["channels"]})
-        await w.send_str(json.dumps({"op": "subscribe", "subscriptions": [
-            {"id": 7, "channelId": channels[topic]["id"]}]}))
+        subscribe = json.dumps({"op": "subscribe", "subscriptions": [
+            {"id": 7, "channelId": channels[topic]["id"]}]})
+        await w.send_str(subscribe)
         while True:
             msg = await w.receive(timeout=30)
+            if msg.type == aiohttp.WSMsgType.TEXT and "Unknown channel ID" in msg.data:
+                # foxglove-sdk 0.30.3 sends a channel's advertise before the channel is known
+                # to the client's session: a subscribe within about 0.1 ms of it is refused
+                # with this status (1 run in ~10 under load). A client subscribes again.
+                assert time.monotonic() < deadline, msg.data
+                await asyncio.sleep(0.1)
+                await w.send_str(subscribe)
+                continue
             if msg.type == aiohttp.WSMsgType.BINARY and msg.data[0] == 1:  # message data
                 sub_id, _t_ns = struct.unpack_from("<IQ", msg.data, 1)
                 assert sub_id == 7
