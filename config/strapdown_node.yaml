@@ -223,9 +223,9 @@
     # and ins replay send the same messages. /tf follows ins/odom. ins/attitude is the display
     # topic (the cockpit draws at 20-30 Hz); the full attitude is in ins/odom and imu/data at
     # every sample. range 0 .. 100000.
-    odom_rate_hz: 0.0
-    imu_data_rate_hz: 0.0
-    attitude_rate_hz: 50.0
+    odom_rate_hz: 0.0             # ins/odom and /tf, Hz (0 = every solution)
+    imu_data_rate_hz: 0.0         # imu/data, Hz (0 = every solution)
+    attitude_rate_hz: 50.0        # ins/attitude, Hz (0 = every solution)
     # Period of the /diagnostics status, s, range 0.1 .. 60.
     diagnostics_period_s: 1.0
     # ins/initialize answers "data stopped" when no IMU sample came for this long, s,
