@@ -47,10 +47,7 @@ class RateGate:
         prev[0] = slots[0] - 1 if self.last_slot is None else self.last_slot
         prev[1:] = slots[:-1]
         self.last_slot = int(slots[-1])
-        return np.flatnonzero(slots != prev)
-
-    def reset(self) -> None:
-        self.last_slot = None
+        return np.flatnonzero(slots != prev)  # a stamp that jumps back starts a new slot too
 
 
 @dataclass(frozen=True, slots=True)
