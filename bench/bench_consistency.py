@@ -18,6 +18,9 @@ The goal (issue 17): share 0.80–0.99 and ratio ≤ 4 everywhere. Run:
 
     INS_BENCH_SEEDS=5 python bench/run.py -k nav_consistency
     python bench/bench_consistency.py [--seeds 5] [--scenario drive]   # the full table
+
+``INS_BENCH_BOARD=board_eth2000_table4.yaml`` simulates another board file of ``config/`` (the
+default is the board file ``daq_node`` uses, ``board_eth2000.yaml``).
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests" / "nav"))
 
 import navdata  # noqa: E402
+
+if os.environ.get("INS_BENCH_BOARD"):
+    navdata.BOARD_YAML = HERE.parent / "config" / os.environ["INS_BENCH_BOARD"]
 
 SCENARIOS = {"static_level": 60.0, "static_tilted": 60.0, "gyrating": 60.0,
              "turntable": 60.0, "drive": 130.0}
