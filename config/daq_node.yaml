@@ -28,6 +28,11 @@
     # temperature_timeout_s
     temperature_rate_hz: 5.0
     diagnostics_period_s: 1.0     # period of /diagnostics messages, s, 0.1 … 60.0
+    # hold the first sample until imu/data_raw has this many matched subscribers (0 = never), at
+    # most 10 s, then publish the samples due since at the catch-up rate: samples published
+    # before a subscriber has matched never reach it (volatile QoS). 0 … 100; ins bringup sets it
+    # to its subscribers (strapdown_node and the recorder)
+    wait_for_subscribers: 0
 
     # --- NI-DAQmx backend ---
     device: Dev1                  # NI device name as in NI MAX (e.g. Dev1); channels from the board file

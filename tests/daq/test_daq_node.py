@@ -265,6 +265,32 @@ def test_sim_start_time_in_the_future_starts_sample_0_then(ros: RosHarness) -> N
     assert all(arrival >= stamp - 1_000_000 for stamp, arrival in got)
 
 
+def test_wait_for_subscribers_holds_sample_0_for_a_late_subscriber(ros: RosHarness) -> None:
+    """``wait_for_subscribers: 1``: a subscriber that matches 1.5 s after sample 0 was due still
+    gets sample 0 and every sample after it (without the wait, what was published before the
+    match is gone: volatile QoS), and the diagnostics say what the node is waiting for."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import Imu
+
+    from ins_common.ros.qos import reliable
+
+    obs = ros.node("late_observer")
+    says: list[str] = []
+    obs.create_subscription(DiagnosticArray, "/diagnostics",
+                            lambda m: says.append(m.status[0].message), reliable(10))
+    start_s = time.time() + 0.3
+    t0_ns = round(start_s * 1e9)
+    ros.add(_node(ros, rate_hz=300.0, sim_start_time_s=start_s, wait_for_subscribers=1,
+                  diagnostics_period_s=0.2))
+    ros.spin_for(1.8)
+    assert "waiting for 1 subscriber(s) of imu/data_raw" in says
+    got: list[int] = []
+    obs.create_subscription(Imu, "imu/data_raw", lambda m: got.append(_ns(m)), reliable(5000))
+    assert ros.spin_until(lambda: len(got) > 900, 20.0), len(got)
+    assert got[0] == t0_ns
+    assert got == [t0_ns + round(k * 1e9 / 300.0) for k in range(len(got))]
+
+
 @pytest.mark.parametrize(("name", "value", "words"), [
     ("rate_hz", 5000.0, "rate_hz"),
     ("backend", "serial", "backend"),

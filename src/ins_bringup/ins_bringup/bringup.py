@@ -96,7 +96,10 @@ def graph_specs(opts: BringupOptions, gps_port: str | None,
         args = ["record", "-o", str(opts.record), *record_type_args(opts.namespace),
                 *opts.record_args]
         specs.append(NodeSpec("ins_bringup", "ins", "recorder", args=tuple(args), is_node=False))
-    daq: dict[str, str] = {"backend": "nidaqmx" if opts.hardware else "sim"}
+    # daq_node holds its first sample until strapdown_node and the recorder have matched
+    # imu/data_raw (what it publishes before a match never reaches them)
+    daq: dict[str, str] = {"backend": "nidaqmx" if opts.hardware else "sim",
+                           "wait_for_subscribers": str(1 + (opts.record is not None))}
     if not opts.hardware:
         daq.update({"sim_scenario": opts.scenario, "sim_seed": str(opts.seed)})
         if sim_start_time_s > 0.0:

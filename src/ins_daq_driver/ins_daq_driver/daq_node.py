@@ -68,6 +68,8 @@ from ins_sim.trajectory import make_trajectory
 __all__ = ["MAX_CATCH_UP_BURST_S", "MAX_CATCH_UP_FACTOR", "MAX_START_LAG_S", "PARAMS", "DaqNode",
            "main"]
 
+#: The longest ``wait_for_subscribers`` holds the first sample, s.
+WAIT_FOR_SUBSCRIBERS_MAX_S = 10.0
 #: A ``sim_start_time_s`` further in the past than this is logged as a late start, s.
 MAX_START_LAG_S = 0.5
 #: Catching up (a late start, a stalled process): at most this many times real time ...
@@ -140,6 +142,8 @@ class DaqNode(Node):
         self._catch_up = 2 * self.pacing.batch + 1
         self._late_min_ns = math.inf  # ticks against their instants, this diagnostics window
         self._late_max_ns = -math.inf
+        self._wait_subs = int(v["wait_for_subscribers"])  # 0 once matched or given up
+        self._wait_deadline = 0.0  # monotonic end of the wait, set at the first tick
         self._failure: InsError | None = None
         self._failed = self.create_guard_condition(self._raise_failure)
         self._stop = threading.Event()
@@ -212,10 +216,31 @@ class DaqNode(Node):
         if self._failure is not None:
             raise self._failure
 
+    def _subscribers_missing(self, now: float) -> bool:
+        """``wait_for_subscribers``: True while the first sample is held for them."""
+        if not self._wait_subs:
+            return False
+        if not self._wait_deadline:
+            self._wait_deadline = now + WAIT_FOR_SUBSCRIBERS_MAX_S
+        if self.pub_imu.get_subscription_count() >= self._wait_subs:
+            self._wait_subs = 0
+            return False
+        if now < self._wait_deadline:
+            return True
+        self.get_logger().warning(
+            f"imu/data_raw has {self.pub_imu.get_subscription_count()} of the "
+            f"{self._wait_subs} subscribers waited for after {WAIT_FOR_SUBSCRIBERS_MAX_S:g} s: "
+            "publishing anyway")
+        self._wait_subs = 0
+        return False
+
     def _on_tick(self) -> None:
         # A token bucket: MAX_CATCH_UP_FACTOR x real time of samples, at most
         # MAX_CATCH_UP_BURST_S of them at once (plus one source block).
         now = time.monotonic()
+        if self._subscribers_missing(now):
+            self._last_tick = now  # the backlog then goes out at the catch-up rate
+            return
         rate = self.source.rate_hz
         self._credit = min(self._credit + MAX_CATCH_UP_FACTOR * rate * (now - self._last_tick),
                            MAX_CATCH_UP_BURST_S * rate)
@@ -294,6 +319,8 @@ class DaqNode(Node):
             level, msg = WARN, f"catching up: {backlog_s:.1f} s behind"
         elif self._published == 0 and self._start_at_ns > self.get_clock().now().nanoseconds:
             msg = "waiting for sim_start_time_s"
+        elif self._published == 0 and self._wait_subs:
+            msg = f"waiting for {self._wait_subs} subscriber(s) of imu/data_raw"
         values: dict[str, object] = {
             "backend": self.source.backend,
             "rate_hz_configured": self.values["rate_hz"],
