@@ -75,6 +75,10 @@ BOARD_CALIBRATION_TOPIC = "/imu/board_calibration"
 _DRAIN_MAX = 5000
 #: Pending messages that are written at once (else every 0.1 s tick).
 _BATCH = 2000
+#: At most one callback per this period, s (:func:`spin_until_stopped`): the callbacks drain
+#: their subscription, so a 2 kHz topic costs about 200 wake-ups a second instead of 2000;
+#: 10000 messages of depth per topic hold the 5 ms many times over at any rate it can take.
+_WAKE_PERIOD_S = 0.005
 
 
 class RecorderNode(TopicDiscovery):
@@ -299,7 +303,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"ins record: recording to {writer.path}", file=sys.stderr, flush=True)
                 rec = node
                 try:
-                    spin_until_stopped(executor, stop, lambda: rec.done)
+                    spin_until_stopped(executor, stop, lambda: rec.done, _WAKE_PERIOD_S)
                 finally:
                     shutdown_executor(executor)
                     error = _finish(rec)

@@ -54,7 +54,7 @@ from ins_common.config import config_path
 from ins_common.errors import ConfigError, InsError
 from ins_common.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from ins_common.ros.params import declare_parameters
-from ins_common.ros.qos import depth_for, reliable
+from ins_common.ros.qos import depth_for, no_publisher_events, reliable
 from ins_common.ros.runner import run_node
 from ins_daq_driver.board import CHANNEL_NAMES, load_board
 from ins_daq_driver.encoders import imu_encoder, temperature_encoder, truth_encoder
@@ -94,12 +94,15 @@ class DaqNode(Node):
 
         rate = v["rate_hz"]
         qos = reliable(depth_for(rate))
-        self.pub_imu = self.create_publisher(Imu, "imu/data_raw", qos)
-        self.pub_temp = self.create_publisher(Temperature, "imu/temperature", qos)
+        quiet = no_publisher_events()  # fewer handlers per executor wake-up (ins_common.ros.qos)
+        self.pub_imu = self.create_publisher(Imu, "imu/data_raw", qos, event_callbacks=quiet)
+        self.pub_temp = self.create_publisher(Temperature, "imu/temperature", qos,
+                                              event_callbacks=quiet)
         latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub_cal = self.create_publisher(String, "imu/board_calibration", latched)
+        self.pub_cal = self.create_publisher(String, "imu/board_calibration", latched,
+                                             event_callbacks=quiet)
         self.pub_cal.publish(String(data=self.board.source_text))
         self.diag = DiagnosticsPublisher(self, hardware_id=f"{v['backend']}:{self.board.board_id}",
                                          part="acquisition")
@@ -118,7 +121,8 @@ class DaqNode(Node):
             self._truth = TruthTap(make_trajectory(v["sim_scenario"]).sample,
                                    self.source.rate_hz, v["sim_truth_rate_hz"])
             self.pub_truth = self.create_publisher(
-                Odometry, "sim/truth", reliable(depth_for(self._truth.truth_rate_hz)))
+                Odometry, "sim/truth", reliable(depth_for(self._truth.truth_rate_hz)),
+                event_callbacks=no_publisher_events())
             self._enc_truth = truth_encoder()
 
         self._published = 0

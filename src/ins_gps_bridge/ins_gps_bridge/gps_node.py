@@ -26,7 +26,7 @@ from ins_common.config import config_path
 from ins_common.errors import ConfigError
 from ins_common.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from ins_common.ros.params import Param, declare_parameters
-from ins_common.ros.qos import depth_for, reliable
+from ins_common.ros.qos import depth_for, no_publisher_events, reliable
 from ins_common.ros.runner import run_node
 from ins_common.ros.stamps import ns_to_stamp
 from ins_gps_bridge.geoid import GEOID_MODELS
@@ -113,9 +113,12 @@ class GpsNode(Node):
         self._frame_id: str = p["frame_id"]
         self._throttle = WarningThrottle(p["warn_throttle_s"])
         qos = reliable(depth_for(20.0))
-        self._fix_pub = self.create_publisher(NavSatFix, "gps/fix", qos)
-        self._vel_pub = self.create_publisher(TwistWithCovarianceStamped, "gps/vel", qos)
-        self._time_pub = self.create_publisher(TimeReference, "gps/time_reference", qos)
+        quiet = no_publisher_events()  # fewer handlers per executor wake-up (ins_common.ros.qos)
+        self._fix_pub = self.create_publisher(NavSatFix, "gps/fix", qos, event_callbacks=quiet)
+        self._vel_pub = self.create_publisher(TwistWithCovarianceStamped, "gps/vel", qos,
+                                              event_callbacks=quiet)
+        self._time_pub = self.create_publisher(TimeReference, "gps/time_reference", qos,
+                                               event_callbacks=quiet)
         self._diag = DiagnosticsPublisher(self, hardware_id=f"gps:{p['port']}", part="receiver")
         self._last_fix: GpsFix | None = None
         self._last_fix_ns: int | None = None  # receive time of the last epoch with a fix

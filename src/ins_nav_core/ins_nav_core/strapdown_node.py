@@ -42,7 +42,7 @@ from ins_common.config import config_path
 from ins_common.errors import ConfigError
 from ins_common.ros.diagnostics import DiagnosticsPublisher
 from ins_common.ros.params import declare_parameters
-from ins_common.ros.qos import best_effort, latched, reliable
+from ins_common.ros.qos import best_effort, latched, no_publisher_events, reliable
 from ins_common.ros.runner import run_node
 from ins_common.ros.take import InputLoss, take_waiting, take_waiting_with_info
 from ins_nav_core import cdr
@@ -88,12 +88,18 @@ class StrapdownNode(Node):
         depth = int(p["queue_depth"])
         sub_qos = best_effort(depth) if p["best_effort"] else reliable(depth)
         data_group = MutuallyExclusiveCallbackGroup()
+        quiet = no_publisher_events()  # fewer handlers per executor wake-up (ins_common.ros.qos)
         service_group = ReentrantCallbackGroup()
-        self.pub_odom = self.create_publisher(Odometry, "ins/odom", reliable(depth))
-        self.pub_imu = self.create_publisher(Imu, "imu/data", reliable(depth))
-        self.pub_att = self.create_publisher(Vector3Stamped, "ins/attitude", reliable(depth))
-        self.pub_fix = self.create_publisher(NavSatFix, "ins/fix", reliable(100))
-        self.pub_datum = self.create_publisher(NavSatFix, "ins/datum", latched())
+        self.pub_odom = self.create_publisher(Odometry, "ins/odom", reliable(depth),
+                                              event_callbacks=quiet)
+        self.pub_imu = self.create_publisher(Imu, "imu/data", reliable(depth),
+                                             event_callbacks=quiet)
+        self.pub_att = self.create_publisher(Vector3Stamped, "ins/attitude", reliable(depth),
+                                             event_callbacks=quiet)
+        self.pub_fix = self.create_publisher(NavSatFix, "ins/fix", reliable(100),
+                                             event_callbacks=quiet)
+        self.pub_datum = self.create_publisher(NavSatFix, "ins/datum", latched(),
+                                               event_callbacks=quiet)
         self.pub_tf: Any = None
         if fr.publish_tf:
             self._start_tf(fr, depth)
@@ -139,8 +145,10 @@ class StrapdownNode(Node):
             raise ConfigError("publish_tf is true but tf2_msgs is not installed (on a ROS "
                               "install: apt install ros-jazzy-tf2-msgs; here: bash "
                               "scripts/setup.sh builds it); or set publish_tf:=false") from None
-        self.pub_tf = self.create_publisher(TFMessage, "/tf", reliable(depth))
-        self.pub_tf_static = self.create_publisher(TFMessage, "/tf_static", latched(1))
+        self.pub_tf = self.create_publisher(TFMessage, "/tf", reliable(depth),
+                                            event_callbacks=no_publisher_events())
+        self.pub_tf_static = self.create_publisher(TFMessage, "/tf_static", latched(1),
+                                                   event_callbacks=no_publisher_events())
         stamp = self.get_clock().now().nanoseconds
         m = fr.mounting
         self.pub_tf_static.publish(TfEncoder(fr.base, fr.imu).encode_one(

@@ -15,7 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
-from ins_common.ros.qos import reliable
+from ins_common.ros.qos import no_publisher_events, reliable
 
 __all__ = ["ERROR", "OK", "STALE", "WARN", "DiagnosticsPublisher", "status_array"]
 
@@ -35,7 +35,8 @@ class DiagnosticsPublisher:
         self._node = node
         self._hardware_id = hardware_id
         self.part = part
-        self._pub: Publisher = node.create_publisher(DiagnosticArray, "/diagnostics", reliable(10))
+        self._pub: Publisher = node.create_publisher(DiagnosticArray, "/diagnostics", reliable(10),
+                                                   event_callbacks=no_publisher_events())
 
     @property
     def name(self) -> str:

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import math
 
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["HISTORY_S", "best_effort", "depth_for", "latched", "reliable"]
+__all__ = ["HISTORY_S", "best_effort", "depth_for", "latched", "no_publisher_events",
+           "reliable"]
 
 #: Seconds of a stream a publisher keeps for a reliable subscriber that falls behind: more than
 #: the longest stall measured on the loaded 2-core machine (ins/odom reception p99 2.0 s in
@@ -47,3 +49,16 @@ def latched(depth: int = 1) -> QoSProfile:
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )
+
+
+def no_publisher_events() -> PublisherEventCallbacks:
+    """A publisher without rclpy's default QoS event handlers (``create_publisher(...,
+    event_callbacks=no_publisher_events())``).
+
+    rclpy gives every publisher two (incompatible QoS, incompatible type), and its executor
+    walks every handler of the node on each wake-up: of strapdown_node's 27, 16 were its
+    publishers', at about 6 µs each per wake-up, 500–1100 wake-ups a second at 2 kHz
+    (bench/README.md, graph.cpu_2khz). A subscriber that asks for an incompatible QoS still
+    gets rclpy's or rclcpp's warning in its own process (its subscription keeps the handler);
+    only the publisher's copy of it is gone. Our own subscriptions keep theirs."""
+    return PublisherEventCallbacks(use_default_callbacks=False)

@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import re
 import sys
+import time
 from collections.abc import Callable, Iterator, Sequence
 
 import rclpy
@@ -132,12 +133,20 @@ def ros_context(args: Sequence[str] | None = None) -> Iterator[Context]:
 
 
 def spin_until_stopped(executor: Executor, stop: StopSignals,
-                       done: Callable[[], bool] = lambda: False) -> None:
-    """Spin ``executor`` until a stop is requested, ``done()`` or the context ends."""
+                       done: Callable[[], bool] = lambda: False,
+                       min_period_s: float = 0.0) -> None:
+    """Spin ``executor`` until a stop is requested, ``done()`` or the context ends.
+
+    ``min_period_s`` > 0: at most one callback per that period. For a node whose callbacks
+    drain their subscription (the recorder), a message then no longer costs a wake-up of its
+    own: what arrived meanwhile waits in the DDS queue and is taken in one go."""
     context = executor.context
     try:
         while not stop.requested and not done() and context.ok():
+            t0 = time.monotonic()
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+            if min_period_s > 0.0 and (rest := min_period_s - (time.monotonic() - t0)) > 0:
+                time.sleep(rest)
     except ExternalShutdownException:
         pass
 
