@@ -274,7 +274,9 @@ def _latency_run(rate_hz: float, seconds: float, batch: int,
         "strapdown_node"
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     cmd = node_cmd if node_cmd is not None else [str(exe)]
-    node_proc = subprocess.Popen([*cmd, "--ros-args", "-p", "init_duration_s:=1.0"],
+    # ins/odom at every sample (the default is 100 Hz): the latency of each sample is measured
+    node_proc = subprocess.Popen([*cmd, "--ros-args", "-p", "init_duration_s:=1.0",
+                                  "-p", "odom_rate_hz:=0.0"],
                                  env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                  start_new_session=True)
     pub_proc: subprocess.Popen[str] | None = None

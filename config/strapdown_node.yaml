@@ -221,9 +221,13 @@
     # Highest rate of each output, Hz (0 = at every published solution). Of the solutions
     # published, a topic takes the first one in each period of the stamp grid, so the live node
     # and ins replay send the same messages. /tf follows ins/odom. ins/attitude is the display
-    # topic (the cockpit draws at 20-30 Hz); the full attitude is in ins/odom and imu/data at
-    # every sample. range 0 .. 100000.
-    odom_rate_hz: 0.0             # ins/odom and /tf, Hz (0 = every solution)
+    # topic (the cockpit draws at 20-30 Hz). ins/odom and /tf at 100 Hz: what robot stacks
+    # consume (a /tf listener handles every transform), a third of the messages at 300 Hz, a
+    # twentieth at 2 kHz (bench/README.md, graph.cpu_2khz); imu/data keeps every sample (the
+    # REP-145 stream at the sensor's rate, a filter's prediction input). At a sample rate that
+    # is not a multiple of a topic's rate the intervals alternate (150 Hz: 6.7 / 13.3 ms at
+    # 100 Hz). range 0 .. 100000.
+    odom_rate_hz: 100.0           # ins/odom and /tf, Hz (0 = every solution)
     imu_data_rate_hz: 0.0         # imu/data, Hz (0 = every solution)
     attitude_rate_hz: 50.0        # ins/attitude, Hz (0 = every solution)
     # Period of the /diagnostics status, s, range 0.1 .. 60.

@@ -105,7 +105,9 @@ def test_replay_navigates_or_says_why(corpus: dict[str, Foreign], name: str,
         return
     assert code == 0, err
     with BagReader(out) as r:
-        assert r.message_counts()["/ins/odom"] > 1000
+        counts = r.message_counts()
+        # 4 s navigated: imu/data at every sample, ins/odom at its default 100 Hz
+        assert counts["/imu/data"] > 1000 and 350 < counts["/ins/odom"] < 0.4 * counts["/imu/data"]
 
 
 def _spin_while_playing(ros: Any, proc: Any, done: Any) -> None:

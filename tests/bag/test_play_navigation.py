@@ -112,11 +112,14 @@ def test_play_clock_loop_through_strapdown_node_matches_replay(
     n = _write_bag(bag)
 
     out = tmp_path / "replay.mcap"
+    # ins/odom at every solution (default 100 Hz): live and replay compared sample by sample
     rep = procs.start("ins_bringup", "ins", ["replay", str(bag), "-o", str(out),
-                                             "--set", f"init_duration_s={INIT_S}"],
+                                             "--set", f"init_duration_s={INIT_S}",
+                                             "--set", "odom_rate_hz=0.0"],
                       name="replay")
     node_proc = procs.start("ins_nav_core", "strapdown_node", [
-        "--ros-args", "-p", "use_sim_time:=true", "-p", f"init_duration_s:={INIT_S}"],
+        "--ros-args", "-p", "use_sim_time:=true", "-p", f"init_duration_s:={INIT_S}",
+        "-p", "odom_rate_hz:=0.0"],
         name="strapdown")
     probe = ros.node("bag_test_nav_sink")
     passes: list[list[Odometry]] = []  # the node's ins/odom, split where the stamps go back

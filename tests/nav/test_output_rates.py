@@ -79,7 +79,7 @@ def _topics(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
 def test_replay_thins_each_topic_to_its_rate_and_keeps_the_solutions(
         tmp_path: Path, sim: SimRecording) -> None:
     bag = write_bag(tmp_path / "in.mcap", sim)
-    _replay(bag, tmp_path / "full.mcap", "attitude_rate_hz=0.0")
+    _replay(bag, tmp_path / "full.mcap", "odom_rate_hz=0.0", "attitude_rate_hz=0.0")
     _replay(bag, tmp_path / "thin.mcap", "odom_rate_hz=100.0", "imu_data_rate_hz=30.0",
             "attitude_rate_hz=20.0")
     full, thin = _topics(tmp_path / "full.mcap"), _topics(tmp_path / "thin.mcap")
@@ -95,11 +95,33 @@ def test_replay_thins_each_topic_to_its_rate_and_keeps_the_solutions(
         assert all(same[t] == data for t, data in got), topic  # the very messages of full rate
 
 
-def test_the_default_sends_the_attitude_at_50_hz_and_the_rest_at_every_sample(
+def test_the_default_sends_odom_at_100_hz_attitude_at_50_hz_and_imu_data_at_every_sample(
         tmp_path: Path, sim: SimRecording) -> None:
     bag = write_bag(tmp_path / "in.mcap", sim)
     _replay(bag, tmp_path / "nav.mcap")
     got = _topics(tmp_path / "nav.mcap")
-    n = len(got["/ins/odom"])
-    assert len(got["/imu/data"]) == n
+    n = len(got["/imu/data"])  # every solution, at 300 Hz
+    assert n > 1500
+    assert abs(len(got["/ins/odom"]) - n / 300.0 * 100.0) <= 2
     assert abs(len(got["/ins/attitude"]) - n / 300.0 * 50.0) <= 2
+
+
+def test_diagnostics_count_the_messages_sent_of_each_topic(tmp_path: Path,
+                                                           sim: SimRecording) -> None:
+    """``outputs`` counts the solutions; ``odom_sent``, ``imu_data_sent`` and
+    ``attitude_sent`` the messages each topic got (the node's status, written by replay)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    bag = write_bag(tmp_path / "in.mcap", sim)
+    _replay(bag, tmp_path / "nav.mcap", "imu_data_rate_hz=30.0")
+    got = _topics(tmp_path / "nav.mcap")
+    with BagReader(tmp_path / "nav.mcap") as r:
+        last = [m.data for m in r.messages(["/diagnostics"])][-1]
+    values = {kv.key: kv.value for st in deserialize_message(last, DiagnosticArray).status
+              for kv in st.values}
+    assert int(values["odom_sent"]) == len(got["/ins/odom"]) > 500
+    assert int(values["imu_data_sent"]) == len(got["/imu/data"])
+    assert int(values["attitude_sent"]) == len(got["/ins/attitude"])
+    # the solutions: more than ins/odom's 100 Hz, as many as the 300 Hz samples navigated
+    assert int(values["outputs"]) > 2.5 * len(got["/ins/odom"])

@@ -17,6 +17,7 @@ import pytest
 from navdata import gps_measurements, perfect_imu, sim_board_imu
 from rosnav import node_rig
 
+from ins_bag.writer import header_stamp_ns
 from ins_nav_core.outputs import RateGate
 from ins_sim.trajectory import make_trajectory
 
@@ -70,12 +71,13 @@ class Diagnostics:
         return found
 
     def settled(self, n_samples: int, timeout_s: float = 20.0) -> int:
-        """Wait until the node has taken ``n_samples`` samples in all and every output it
-        published has reached the peer; the number of outputs."""
-        outputs = int(self.wait(lambda v: int(v["samples"]) >= n_samples, timeout_s)["outputs"])
-        assert self.rig.wait_for(lambda: len(self.rig.odom) >= outputs, timeout_s), \
-            (len(self.rig.odom), outputs)
-        return outputs
+        """Wait until the node has taken ``n_samples`` samples in all and every ``ins/odom`` it
+        sent has reached the peer; the number sent (``odom_sent``; ``outputs`` counts the
+        solutions, more with ``odom_rate_hz``)."""
+        sent = int(self.wait(lambda v: int(v["samples"]) >= n_samples, timeout_s)["odom_sent"])
+        assert self.rig.wait_for(lambda: len(self.rig.odom) >= sent, timeout_s), \
+            (len(self.rig.odom), sent)
+        return sent
 
 
 def test_node_publishes_the_contract_outputs() -> None:
@@ -85,21 +87,27 @@ def test_node_publishes_the_contract_outputs() -> None:
         diag = Diagnostics(rig)
         rig.publish(t, a, w)
         expected = len(t) - n_init - 1
-        # Every sample taken: the node's outputs are final (one per sample after the window)
-        # and all of them arrived (none lost, none more).
-        assert diag.settled(len(t)) == expected
-        # ins/attitude at its default 50 Hz: the first solution of each 20 ms of stamps
+        # Every sample taken: the node's outputs are final (one solution per sample after the
+        # window, imu/data with each) and all of them arrived (none lost, none more); ins/odom
+        # at its default 100 Hz and ins/attitude at 50 Hz: the first solution of each 10 and
+        # 20 ms of stamps
         sent = np.asarray(t[-expected:], dtype=np.int64)
+        odom_stamps = sent[RateGate(100.0).select(sent)].tolist()
         att_stamps = sent[RateGate(50.0).select(sent)].tolist()
+        assert abs(len(odom_stamps) - expected / 3) <= 2
         assert abs(len(att_stamps) - expected / 6) <= 2
+        assert diag.settled(len(t)) == len(odom_stamps)
+        assert int(diag.wait(lambda v: int(v["samples"]) >= len(t))["outputs"]) == expected
         assert rig.wait_for(lambda: len(rig.imu) >= expected
                             and len(rig.att) >= len(att_stamps), 15.0)
-        assert len(rig.odom) == len(rig.imu) == expected
+        assert len(rig.imu) == expected
+        assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rig.odom] == \
+            odom_stamps
         assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rig.att] == \
             att_stamps
         o = rig.odom[-1]
         assert o.header.frame_id == "odom" and o.child_frame_id == "base_link"
-        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rig.odom]
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in rig.imu]
         assert stamps == [int(x) for x in t[-expected:]]  # stamped with the input stamps
         assert any(v != 0 for v in o.pose.covariance) and any(v != 0 for v in o.twist.covariance)
         assert o.pose.covariance[0] > 0 and o.pose.covariance[21] > 0
@@ -149,7 +157,7 @@ def test_services_in_every_state() -> None:
             reset_at = time.time()
             assert r.success
             # The node's output count in a status published after the reset was served.
-            n_reset = int(diag.wait(lambda v: True, after=reset_at)["outputs"])
+            n_reset = int(diag.wait(lambda v: True, after=reset_at)["odom_sent"])
         finally:
             pub.join()
         # Nothing more after the reset, for the samples still coming from the publisher and
@@ -239,9 +247,11 @@ def test_replay_gives_the_live_solution(tmp_path: Path) -> None:
     with BagReader(bag_out) as r:
         counts = r.message_counts()
         offline = [deserialize_message(m.data, Odometry) for m in r.messages(["/ins/odom"])]
-    assert counts["/ins/odom"] == counts["/imu/data"] == len(offline)
-    sent = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in offline])
-    assert counts["/ins/attitude"] == len(RateGate(50.0).select(sent))  # its default rate
+        sent = np.array([header_stamp_ns(m.data) for m in r.messages(["/imu/data"])])
+    # the default rates: imu/data at every solution, ins/odom at 100 Hz, ins/attitude at 50 Hz
+    assert counts["/imu/data"] == len(sent) > 900
+    assert counts["/ins/odom"] == len(RateGate(100.0).select(sent)) == len(offline)
+    assert counts["/ins/attitude"] == len(RateGate(50.0).select(sent))
     with node_rig(mechanisation="quaternion", diagnostics_period_s=0.1) as rig:
         diag = Diagnostics(rig)
         # At the board's own rate, as daq_node publishes (a burst faster than the node can
@@ -251,7 +261,7 @@ def test_replay_gives_the_live_solution(tmp_path: Path) -> None:
         live = list(rig.odom)
         assert diag.wait(lambda v: int(v["samples"]) >= len(t))["temperature_compensation"] \
             == "True"
-    assert len(live) == len(offline) > 900
+    assert len(live) == len(offline) > 300
     lp = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
                    for m in live])
     op = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
@@ -368,5 +378,5 @@ def test_replay_fuses_the_gps_as_the_live_node_does(tmp_path: Path) -> None:
     sel = (stamps * 1e-9 > 7.0) & (phase > 0.4) & (phase < 0.95)
     lp = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in live])[sel]
     op = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in offline])[sel]
-    assert sel.sum() > 2000
+    assert sel.sum() > 600  # ins/odom at its default 100 Hz
     assert np.abs(lp - op).max() < 1e-6

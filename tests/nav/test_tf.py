@@ -213,7 +213,8 @@ def test_node_broadcasts_tf_and_the_static_mounting() -> None:
                        reliability=ReliabilityPolicy.RELIABLE))
         assert rig.wait_for(lambda: bool(static), 10.0), "no /tf_static"
         rig.publish(data.t_ns, data.accel, data.rate)
-        assert rig.wait_for(lambda: len(rig.odom) > 1000 and len(tf) >= len(rig.odom), 30.0)
+        # 5 s navigated, ins/odom (and /tf) at the default 100 Hz
+        assert rig.wait_for(lambda: len(rig.odom) > 450 and len(tf) >= len(rig.odom), 30.0)
         s = static[0].transforms[0]
         assert (s.header.frame_id, s.child_frame_id) == ("robot1/base_link", "robot1/imu_link")
         tr, ro = s.transform.translation, s.transform.rotation

@@ -122,6 +122,13 @@ class OutputStage:
         self.mounting = mounting or Mounting()
         self.tf = TfEncoder(odom_frame, base_frame) if publish_tf else None
         self.fixes = FusedFixes(fix_rate_hz)
+        self.sent = [0, 0, 0]  # messages of ins/odom, imu/data, ins/attitude encoded so far
+
+    def sent_counts(self) -> dict[str, int]:
+        """Messages sent per topic (``/diagnostics``: with per-topic rates, fewer than the
+        solutions)."""
+        return {"odom_sent": self.sent[0], "imu_data_sent": self.sent[1],
+                "attitude_sent": self.sent[2]}
 
     def frames_at(self, names: list[str]) -> list[str]:
         """The frame id ``imu/data`` carries at each sample (empty ids keep the last one)."""
@@ -149,6 +156,9 @@ class OutputStage:
             self.count += len(idx)
         t_all = blk.t_ns[idx]
         io, ii, ia = (idx[g.select(t_all)] for g in self.gates)
+        self.sent[0] += len(io)
+        self.sent[1] += len(ii)
+        self.sent[2] += len(ia)
         if len(io):
             t, vout, vcov = blk.t_ns[io], *self.mounting.apply(blk.out[io], blk.cov[io])
             odom = self.enc.odometry(t, vout, vcov)

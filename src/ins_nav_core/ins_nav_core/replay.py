@@ -175,6 +175,7 @@ class _Replayer:
         from ins_nav_core.nav_status import WARN, navigation_status
 
         level, message, values = navigation_status(self.core)
+        values.update(self.out.sent_counts())
         values["gps_undecodable"] = self.gps_bad
         if self.gps_bad:
             level = WARN
@@ -216,7 +217,7 @@ class _Replayer:
                 self.bag.write_many([self.out_order[k] for k in kind[order].tolist()],
                                     [all_data[i] for i in order.tolist()],
                                     self.lt[rows[at[order]]])
-            m += c
+            m += len(enc.index)  # solutions sent (publish_every), whatever the topic rates
             gps = self.out.gps_messages(blk, enc.index, self.core.aiding.datum, self.gps_frame)
             if gps:
                 from rclpy.serialization import serialize_message

@@ -271,6 +271,7 @@ class StrapdownNode(Node):
         with self._lock:
             level, message, st = navigation_status(self.core)
         self._imu_loss.refresh(self._imu_sub)
+        st.update(self._out.sent_counts())  # "outputs" counts solutions, these messages
         st["imu_input_lost"] = self._imu_loss.total
         st["imu_lost_events"], st["imu_sequence_gaps"] = (self._imu_loss.lost_events,
                                                           self._imu_loss.gaps)
