@@ -75,6 +75,9 @@ class ChunkInfo:
     end_ns: int
     compression: str
     counts: dict[int, int] = field(default_factory=dict)
+    #: the chunk's MessageIndex records (ChunkIndex): file offset per channel, total length
+    index_offsets: dict[int, int] = field(default_factory=dict)
+    index_length: int = 0
 
 
 def read_str(buf: bytes, off: int) -> tuple[str, int]:
@@ -134,9 +137,14 @@ def parse_chunk_index(body: bytes) -> ChunkInfo:
     start, end, offset, length = struct.unpack_from("<QQQQ", body, 0)
     off = 32
     (n,) = struct.unpack_from("<I", body, off)
-    off += 4 + n + 8
-    comp, _ = read_str(body, off)
-    return ChunkInfo(offset, length, start, end, comp)
+    if n % 10 or 36 + n + 8 > len(body):
+        raise ValueError("chunk index: message index offsets of a bad length")
+    pairs = [struct.unpack_from("<HQ", body, 36 + k) for k in range(0, n, 10)]
+    off += 4 + n
+    (index_length,) = struct.unpack_from("<Q", body, off)
+    comp, _ = read_str(body, off + 8)
+    return ChunkInfo(offset, length, start, end, comp, index_offsets=dict(pairs),
+                     index_length=index_length)
 
 
 def parse_statistics(body: bytes) -> tuple[dict[int, int], tuple[int, int] | None]:

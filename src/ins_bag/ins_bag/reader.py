@@ -34,7 +34,11 @@ import heapq
 from array import array
 from collections.abc import Callable, Iterable, Iterator
 
+import numpy as np
+from numpy.typing import NDArray
+
 from ins_bag.bag_index import BagIndex
+from ins_bag.columns import MessageColumns, chunk_columns
 from ins_bag.errors import BagFormatError
 from ins_bag.mcap_parse import MSG, REC, BagMessage, ChannelInfo, ChunkInfo, SchemaInfo
 from ins_bag.mcap_records import MAGIC, Op
@@ -183,6 +187,55 @@ class BagReader(BagIndex):
         if group:
             yield from self._merge(group, sel, lo, hi)
 
+    def message_columns(self, topics: Iterable[str], batch: int = 8192
+                        ) -> Iterator[MessageColumns]:
+        """The messages :meth:`messages` gives for ``topics`` (same order), as
+        :class:`~ins_bag.columns.MessageColumns` of ``batch`` messages each (the last one fewer):
+        chunks through their MessageIndex records (:mod:`ins_bag.columns`), the rest (no index,
+        chunks overlapping in time, no chunks) through :meth:`messages`."""
+        wanted_topics = {t if t.startswith("/") else "/" + t for t in topics} | set(topics)
+        chans = {cid: c.topic for cid, c in self.channels.items() if c.topic in wanted_topics}
+        names = sorted(set(chans.values()))
+        wanted = {cid: names.index(t) for cid, t in chans.items()}
+        parts: list[tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]]] = []
+        n = 0
+        for part in self._column_parts(wanted, names):
+            parts.append(part)
+            n += len(part[2])
+            while n >= batch:
+                head, parts = _split(parts, batch)
+                n -= batch
+                yield MessageColumns(names, *head)
+        if n:
+            yield MessageColumns(names, *_split(parts, n)[0])
+
+    def _column_parts(self, wanted: dict[int, int], names: list[str]
+                      ) -> Iterator[tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]]]:
+        def from_messages(msgs: Iterable[BagMessage]
+                          ) -> tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]]:
+            ms = list(msgs)
+            return (np.array([names.index(m.topic) for m in ms], dtype=np.intp),
+                    np.array([m.log_time_ns for m in ms], dtype=np.int64), [m.data for m in ms])
+
+        chunks = [c for c in self.chunks if not c.counts or wanted.keys() & c.counts.keys()]
+        if self._unchunked or not wanted:
+            yield from_messages(self.messages(names))
+            return
+        chunks.sort(key=lambda c: (c.start_ns, c.offset))
+        sel = {cid: (names[k], self._msgtype(self.channels[cid])) for cid, k in wanted.items()}
+        group: list[ChunkInfo] = []
+        group_end = -1
+        for chunk in [*chunks, None]:
+            if group and (chunk is None or chunk.start_ns >= group_end):
+                cols = chunk_columns(self, group[0], wanted, 0, 2**64) if len(group) == 1 \
+                    else None
+                yield cols if cols is not None else from_messages(
+                    self._merge(group, sel.get, 0, 2**64))
+                group = []
+            if chunk is not None:
+                group.append(chunk)
+                group_end = max(group_end, chunk.end_ns)
+
     # -- log-time order ---------------------------------------------------------------------
 
     def _chunk_selection(self, chunk: ChunkInfo, sel: _Selector, lo: int, hi: int,
@@ -289,3 +342,14 @@ class BagReader(BagIndex):
             if c.topic == topic or c.topic == "/" + topic.lstrip("/"):
                 return c
         raise BagFormatError(f"{self.path}: no topic {topic!r} in the bag")
+
+
+def _split(parts: list[tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]]], n: int
+           ) -> tuple[tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]],
+                      list[tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]]]]:
+    """The first ``n`` messages of ``parts`` as one part, and the rest."""
+    tix = np.concatenate([p[0] for p in parts])
+    lt = np.concatenate([p[1] for p in parts])
+    data = [d for p in parts for d in p[2]]
+    rest = [(tix[n:], lt[n:], data[n:])] if len(data) > n else []
+    return (tix[:n], lt[:n], data[:n]), rest

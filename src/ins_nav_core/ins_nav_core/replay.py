@@ -26,7 +26,6 @@ rclpy decodes only what :mod:`ins_nav_core.cdr` does not (big-endian CDR, the GP
 from __future__ import annotations
 
 import argparse
-import itertools
 import sys
 import time
 from collections.abc import Iterator
@@ -36,8 +35,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ins_bag.columns import MessageColumns
 from ins_bag.qos import OfferedQos
-from ins_bag.reader import BagMessage, BagReader
+from ins_bag.reader import BagReader
 from ins_bag.writer import BagWriter
 from ins_common.errors import InsError
 from ins_nav_core import cdr
@@ -116,9 +116,9 @@ class _Replayer:
         self.diagnostics = 0
         self.last_lt = 0
 
-    def process(self, batch: list[BagMessage], final: bool = False) -> int:
+    def process(self, batch: MessageColumns, final: bool = False) -> int:
         """Navigate and write one batch (in log-time order); returns the solutions written."""
-        if not batch:
+        if not len(batch):
             if not final:
                 return 0
             n_end = self._release(_FOREVER)
@@ -126,20 +126,21 @@ class _Replayer:
                 self._diagnostics(self.last_lt)
             return n_end
         gps = (self.fix_topic, self.vel_topic)
-        kinds = np.array([_IMU if m.topic == self.imu_topic else
-                          _GPS if m.topic in gps else _TEMP
-                          for m in batch], dtype=np.int8)
-        lt = np.array([m.log_time_ns for m in batch], dtype=np.int64)
+        kind_of = np.array([_IMU if t == self.imu_topic else _GPS if t in gps else _TEMP
+                            for t in batch.topics], dtype=np.int8)
+        kinds = kind_of[batch.topic_index]
+        lt = batch.log_time_ns
         self.last_lt = int(lt[-1])
         imu_pos = np.flatnonzero(kinds == _IMU)
-        dimu = cdr.decode_imu_any([batch[i].data for i in imu_pos.tolist()])
-        temp = cdr.decode_temperature_any([batch[i].data
+        data = batch.data
+        dimu = cdr.decode_imu_any([data[i] for i in imu_pos.tolist()])
+        temp = cdr.decode_temperature_any([data[i]
                                            for i in np.flatnonzero(kinds == _TEMP).tolist()])
         first_tag = self._remember(lt[imu_pos], dimu)
         n = 0
         i_imu, i_temp = 0, 0
         change = np.flatnonzero(np.diff(kinds)) + 1
-        for start, end in zip([0, *change.tolist()], [*change.tolist(), len(batch)],
+        for start, end in zip([0, *change.tolist()], [*change.tolist(), len(data)],
                               strict=True):
             if self.diag_next_ns is None:
                 self.diag_next_ns = int(lt[start]) + self.diag_period_ns
@@ -161,7 +162,7 @@ class _Replayer:
                     i_temp += 1
                 else:
                     n += self._release(int(lt[k]))
-                    self._gps(batch[k])
+                    self._gps(batch.topics[batch.topic_index[k]], data[k])
         n += self._release(_FOREVER if final else int(lt[-1]))
         if final:
             self._diagnostics(int(lt[-1]))
@@ -229,7 +230,7 @@ class _Replayer:
                                              dtype=np.int64))
         return m
 
-    def _gps(self, m: BagMessage) -> None:
+    def _gps(self, topic: str, data: bytes) -> None:
         self.gps_count += 1
         # rclpy's serialisation and the message types only when the bag has GPS topics:
         # everything else here runs without rclpy (tests/test_pure_cores.py)
@@ -238,16 +239,16 @@ class _Replayer:
         from sensor_msgs.msg import NavSatFix
 
         try:
-            if m.topic == self.fix_topic:
-                msg = deserialize_message(m.data, NavSatFix)
+            if topic == self.fix_topic:
+                msg = deserialize_message(data, NavSatFix)
                 self.gps_frame = msg.header.frame_id or self.gps_frame
                 self.core.add_gps_fix(fix_from_msg(msg))
             else:
                 self.core.add_gps_velocity(velocity_from_msg(
-                    deserialize_message(m.data, TwistWithCovarianceStamped)))
+                    deserialize_message(data, TwistWithCovarianceStamped)))
         except Exception as exc:  # a corrupt message is counted, never fatal
             self.gps_bad += 1
-            self.last_gps_error = f"{m.topic}: {exc}"
+            self.last_gps_error = f"{topic}: {exc}"
 
 
 def _checked_topics(reader: BagReader, args: argparse.Namespace, src: Path) -> InputTopics:
@@ -273,20 +274,20 @@ def _progress_bar(progress: str, total: int) -> Any:
     return None
 
 
-def _replay(rp: _Replayer, stream: Iterator[BagMessage], bar: Any) -> tuple[int, int]:
+def _replay(rp: _Replayer, stream: Iterator[MessageColumns], bar: Any) -> tuple[int, int]:
     """All messages through ``rp`` in batches of :data:`BATCH`; returns (messages, solutions)."""
     n_in = n_out = 0
-    batch: list[BagMessage] = list(itertools.islice(stream, BATCH))
-    while len(batch) >= BATCH:
+    batch = next(stream, None)
+    while batch is not None:
+        nxt = next(stream, None)
         n_in += len(batch)
-        n_out += rp.process(batch)
+        n_out += rp.process(batch, final=nxt is None)
         if bar is not None:
             bar.update(len(batch))
-        batch = list(itertools.islice(stream, BATCH))
-    n_in += len(batch)
-    n_out += rp.process(batch, final=True)
-    if batch and bar is not None:
-        bar.update(len(batch))
+        batch = nxt
+    if n_in == 0:
+        n_out += rp.process(MessageColumns([], np.zeros(0, dtype=np.intp),
+                                           np.zeros(0, dtype=np.int64), []), final=True)
     if bar is not None:
         bar.close()
     return n_in, n_out
@@ -335,7 +336,8 @@ def run(args: argparse.Namespace) -> int:
                                 if topic == "ins/datum" else qos)
             bag.add_channel(DIAG_TOPIC, DIAG_TYPE, [OfferedQos(depth=10)])
             rp = _Replayer(core, bag, chosen, params)
-            n_in, n_out = _replay(rp, reader.messages(topics), _progress_bar(args.progress, total))
+            n_in, n_out = _replay(rp, reader.message_columns(topics, BATCH),
+                                  _progress_bar(args.progress, total))
             bag.add_metadata("ins_replay", {
                 "input": str(src), **{k2: str(v) for k2, v in params.items()},
             })
