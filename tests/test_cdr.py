@@ -192,3 +192,26 @@ def test_decode_record_reads_what_rclpy_serialises(fid: str) -> None:
         assert cdr.decode_record(lay.msgtype, data[:-1]) is None, name
         assert cdr.decode_record(lay.msgtype, data + b"\x00") is None, name
         assert cdr.decode_record(lay.msgtype, b"\x00\x00" + data[2:]) is None, name
+
+
+@pytest.mark.parametrize("name", ["", "n", "strapdown_node: navigation", "ü-Knoten: navigation"])
+def test_diagnostic_array_reads_back_as_status_array_builds_it(name: str) -> None:
+    """ins replay's /diagnostics bytes (ins_common.cdr.diagnostics) read back through rclpy as
+    the message ins_common.ros.diagnostics.status_array builds, for strings of every length
+    modulo 4, unicode and empty ones, and every value type the nodes report."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from ins_common.cdr.diagnostics import diagnostic_array
+    from ins_common.ros.diagnostics import status_array
+
+    values: dict[str, object] = {"samples": 12345, "phase": "navigating", "ok": True,
+                                 "sigma": 0.000123, "": "", "k" * (len(name) % 4 + 1): -7}
+    for level in (0, 1, 2):
+        got = deserialize_message(
+            diagnostic_array(1_700_000_001_000_000_123, level, name, "msg" * (level + 1),
+                             "strapdown:imu_link", values), DiagnosticArray)
+        ref = status_array(1_700_000_001_000_000_123, level, name, "msg" * (level + 1),
+                           "strapdown:imu_link", values)
+        assert got == ref
+        assert got.status[0].values[0].value == "12345" and got.header.stamp.nanosec == 123

@@ -59,6 +59,24 @@ def test_decode_imu_equals_rclpy_for_every_frame_length() -> None:
     assert [dec.frames[k] for k in dec.frame] == [fids[i] for i in order]
 
 
+@pytest.mark.parametrize("odd", ["imu_lin", "imu_linj", ""])
+def test_one_frame_batches_and_the_odd_one_out(odd: str) -> None:
+    """A batch of one frame id (read at once) and the same batch with one message of another
+    frame id of the same length (or another length) in the middle: each gets its own frame."""
+    rng = np.random.default_rng(5)
+    datas, ts, vals = _imu_msgs(rng, "imu_link", 40)
+    dec = cdr.decode_imu(datas)
+    assert dec.t_ns.tolist() == ts and np.array_equal(dec.imu, vals) and dec.frames == ["imu_link"]
+    other, t2, v2 = _imu_msgs(rng, odd, 1)
+    mixed = datas[:20] + other + datas[20:]
+    dec = cdr.decode_imu(mixed)
+    assert dec.t_ns.tolist() == ts[:20] + t2 + ts[20:]
+    assert np.array_equal(dec.imu, np.vstack([vals[:20], v2, vals[20:]]))
+    assert [dec.frames[k] for k in dec.frame] == ["imu_link"] * 20 + [odd] + ["imu_link"] * 20
+    with pytest.raises(ValueError):  # one big-endian message among them
+        cdr.decode_imu([*datas[:20], b"\x00\x00" + datas[20][2:], *datas[21:]])
+
+
 def test_decode_temperature_equals_rclpy() -> None:
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import Temperature

@@ -170,9 +170,7 @@ class _Replayer:
 
     def _diagnostics(self, t_ns: int) -> None:
         """The node's /diagnostics status as it stands, at log time ``t_ns``."""
-        from rclpy.serialization import serialize_message
-
-        from ins_common.ros.diagnostics import status_array
+        from ins_common.cdr.diagnostics import diagnostic_array
         from ins_nav_core.nav_status import WARN, navigation_status
 
         level, message, values = navigation_status(self.core)
@@ -181,9 +179,9 @@ class _Replayer:
         if self.gps_bad:
             level = WARN
             message += f"; {self.gps_bad} GPS messages undecodable ({self.last_gps_error})"
-        arr = status_array(t_ns, level, f"{self.diag_name}: navigation", message,
-                           self.diag_hw, values)
-        self.bag.write(DIAG_TOPIC, serialize_message(arr), log_time_ns=t_ns)
+        data = diagnostic_array(t_ns, level, f"{self.diag_name}: navigation", message,
+                                self.diag_hw, values)
+        self.bag.write(DIAG_TOPIC, data, log_time_ns=t_ns)
         self.diagnostics += 1
         self.diag_next_ns = max(int(self.diag_next_ns or 0) + self.diag_period_ns, t_ns + 1)
 

@@ -87,13 +87,34 @@ def _frame_id(data: bytes) -> str | None:
         return None
 
 
+def _one_group(datas: Sequence[bytes]) -> dict[tuple[int, str], list[int]] | None:
+    """The common case at once (numpy): every message as long as the first, with its
+    encapsulation and frame id; None otherwise."""
+    first = datas[0]
+    fid = _frame_id(first)
+    if fid is None:
+        return None
+    n, length = len(datas), len(first)
+    lens = np.fromiter(map(len, datas), dtype=np.int64, count=n)
+    if np.any(lens != length):
+        return None
+    head = 16 + len(fid.encode()) + 1  # encapsulation, stamp, frame id length, chars, NUL
+    raw = np.frombuffer(b"".join(datas), dtype=np.uint8).reshape(n, length)
+    if np.any(raw[:, :4] != raw[0, :4]) or np.any(raw[:, 12:head] != raw[0, 12:head]):
+        return None
+    return {(length, fid): list(range(n))}
+
+
 def _groups(datas: Sequence[bytes]) -> dict[tuple[int, str], list[int]]:
     """Message indices grouped by (length, frame id); raises ValueError on what is not LE CDR."""
+    if len(datas) > 1 and (one := _one_group(datas)) is not None:
+        return one
     groups: dict[tuple[int, str], list[int]] = {}
     # (length, bytes 12 .. end of the frame id: its length and characters, key) of the last one
     prev: tuple[int, bytes, tuple[int, str]] | None = None
     for i, d in enumerate(datas):
-        if prev is not None and len(d) == prev[0] and d[12:12 + len(prev[1])] == prev[1]:
+        if prev is not None and len(d) == prev[0] and d[:2] == CDR_LE[:2] \
+                and d[12:12 + len(prev[1])] == prev[1]:
             groups[prev[2]].append(i)  # same length and frame id as the message before
             continue
         fid = _frame_id(d)
