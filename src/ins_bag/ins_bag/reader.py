@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import bisect
 import heapq
+import itertools
 from array import array
 from collections.abc import Callable, Iterable, Iterator
 
@@ -211,15 +212,17 @@ class BagReader(BagIndex):
 
     def _column_parts(self, wanted: dict[int, int], names: list[str]
                       ) -> Iterator[tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]]]:
-        def from_messages(msgs: Iterable[BagMessage]
-                          ) -> tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]]:
-            ms = list(msgs)
-            return (np.array([names.index(m.topic) for m in ms], dtype=np.intp),
-                    np.array([m.log_time_ns for m in ms], dtype=np.int64), [m.data for m in ms])
+        def from_messages(msgs: Iterator[BagMessage]
+                          ) -> Iterator[tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]]]:
+            # in pieces: a merge or an unchunked file streams, as messages() does
+            while ms := list(itertools.islice(msgs, 8192)):
+                yield (np.array([names.index(m.topic) for m in ms], dtype=np.intp),
+                       np.array([m.log_time_ns for m in ms], dtype=np.int64),
+                       [m.data for m in ms])
 
         chunks = [c for c in self.chunks if not c.counts or wanted.keys() & c.counts.keys()]
         if self._unchunked or not wanted:
-            yield from_messages(self.messages(names))
+            yield from from_messages(iter(self.messages(names)))
             return
         chunks.sort(key=lambda c: (c.start_ns, c.offset))
         sel = {cid: (names[k], self._msgtype(self.channels[cid])) for cid, k in wanted.items()}
@@ -229,8 +232,10 @@ class BagReader(BagIndex):
             if group and (chunk is None or chunk.start_ns >= group_end):
                 cols = chunk_columns(self, group[0], wanted, 0, 2**64) if len(group) == 1 \
                     else None
-                yield cols if cols is not None else from_messages(
-                    self._merge(group, sel.get, 0, 2**64))
+                if cols is not None:
+                    yield cols
+                else:
+                    yield from from_messages(self._merge(group, sel.get, 0, 2**64))
                 group = []
             if chunk is not None:
                 group.append(chunk)
