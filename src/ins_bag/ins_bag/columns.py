@@ -65,11 +65,10 @@ def _entries(ix: BagIndex, chunk: ChunkInfo, cids: list[int]) -> dict[int, NDArr
     return out
 
 
-def chunk_columns(ix: BagIndex, chunk: ChunkInfo, wanted: dict[int, int], lo: int, hi: int
-                  ) -> tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]] | None:
-    """(topic index, log time, data) of the chunk's messages on the channels of ``wanted``
-    (channel id -> topic index) with ``lo <= log time < hi``, in log-time order (ties in file
-    order); None when the chunk's index cannot be used (then read it the ordinary way)."""
+def _positions(ix: BagIndex, chunk: ChunkInfo, wanted: dict[int, int]
+               ) -> tuple[NDArray[np.int64], NDArray[np.intp], NDArray[np.int64]] | None:
+    """(record offset, topic index, channel id) of the wanted channels' messages, from the
+    chunk's MessageIndex records; None when the index is missing or malformed."""
     cids = [c for c in wanted if chunk.counts.get(c, 1)]
     if not chunk.index_offsets or any(c not in chunk.index_offsets for c in cids
                                       if chunk.counts.get(c)):
@@ -79,28 +78,50 @@ def chunk_columns(ix: BagIndex, chunk: ChunkInfo, wanted: dict[int, int], lo: in
         per = _entries(ix, chunk, cids)
     except (ValueError, struct.error):
         return None
+    if not cids:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z.astype(np.intp), z
+    return (np.concatenate([per[c] for c in cids]),
+            np.concatenate([np.full(len(per[c]), wanted[c], dtype=np.intp) for c in cids]),
+            np.concatenate([np.full(len(per[c]), c, dtype=np.int64) for c in cids]))
+
+
+def _times_and_ends(records: bytes, offs: NDArray[np.int64], cids: NDArray[np.int64]
+                    ) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
+    """(log time, end) of the Message records at ``offs``; None unless each is a Message
+    record of its channel inside ``records``."""
+    if len(offs) == 0:
+        return offs, offs
+    if offs.min() < 0 or offs.max() + 9 + MSG.size > len(records):
+        return None
+    buf = np.frombuffer(records, dtype=np.uint8)
+    length = _u64(buf, offs + 1)
+    cid_at = buf[offs + 9].astype(np.int64) | (buf[offs + 10].astype(np.int64) << 8)
+    end = offs + 9 + length
+    if (np.any(buf[offs] != Op.MESSAGE) or np.any(cid_at != cids)
+            or np.any(length < MSG.size) or np.any(end > len(records))):
+        return None
+    return _u64(buf, offs + 15), end
+
+
+def chunk_columns(ix: BagIndex, chunk: ChunkInfo, wanted: dict[int, int], lo: int, hi: int
+                  ) -> tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]] | None:
+    """(topic index, log time, data) of the chunk's messages on the channels of ``wanted``
+    (channel id -> topic index) with ``lo <= log time < hi``, in log-time order (ties in file
+    order); None when the chunk's index cannot be used (then read it the ordinary way)."""
+    pos = _positions(ix, chunk, wanted)
+    if pos is None:
+        return None
+    offs, tix, cids = pos
     records = ix._read_chunk(chunk, strict=ix.indexed)
     if records is None:
         e = np.zeros(0, dtype=np.int64)
         return e.astype(np.intp), e, []
-    offs = np.concatenate([per[c] for c in cids]) if cids else np.zeros(0, dtype=np.int64)
-    tix = np.concatenate([np.full(len(per[c]), wanted[c], dtype=np.intp) for c in cids]) \
-        if cids else np.zeros(0, dtype=np.intp)
-    buf = np.frombuffer(records, dtype=np.uint8)
-    if len(offs) and (offs.min() < 0 or offs.max() + 9 + MSG.size > len(records)):
+    te = _times_and_ends(records, offs, cids)
+    if te is None:
         return None
-    if len(offs):
-        length = _u64(buf, offs + 1)
-        cid_at = buf[offs + 9].astype(np.int64) | (buf[offs + 10].astype(np.int64) << 8)
-        want_cid = np.concatenate([np.full(len(per[c]), c) for c in cids])
-        end = offs + 9 + length
-        if (np.any(buf[offs] != Op.MESSAGE) or np.any(cid_at != want_cid)
-                or np.any(length < MSG.size) or np.any(end > len(records))):
-            return None
-        lt = _u64(buf, offs + 15)
-    else:
-        lt = end = offs
-    keep = (lt >= lo) & (lt < hi) if (lo > 0 or hi < 2**63) else slice(None)
+    lt, end = te
+    keep = (lt >= lo) & (lt < hi)
     offs, tix, lt, end = offs[keep], tix[keep], lt[keep], end[keep]
     order = np.lexsort((offs, lt))
     starts = (offs[order] + 9 + MSG.size).tolist()
