@@ -30,7 +30,8 @@ nav_righting|src/ins_nav_core/ins_nav_core/righting.py|correction|tests/nav/test
 gps_nmea_fields|src/ins_gps_bridge/ins_gps_bridge/nmea_fields.py|*|tests/gps/test_nmea_interpreter.py tests/gps/test_nmea_framing.py tests/gps/test_hemispheres.py tests/gps/test_nmea_field_gaps.py
 gps_nmea|src/ins_gps_bridge/ins_gps_bridge/nmea.py|*|tests/gps/test_nmea_interpreter.py tests/gps/test_nmea_framing.py tests/gps/test_hemispheres.py tests/gps/test_nmea_field_gaps.py tests/gps/test_receivers_at_serial_speed.py
 bag_writer|src/ins_bag/ins_bag/writer.py|*|tests/bag/test_bag_io.py tests/bag/test_write_many.py tests/bag/test_writer_flush.py
-bag_reader|src/ins_bag/ins_bag/reader.py|*|tests/bag/test_bag_io.py tests/bag/test_write_many.py tests/bag/test_foreign_bags.py
+bag_reader|src/ins_bag/ins_bag/reader.py|*|tests/bag/test_bag_io.py tests/bag/test_write_many.py tests/bag/test_foreign_bags.py tests/bag/test_columns.py
+bag_columns|src/ins_bag/ins_bag/columns.py|*|tests/bag/test_columns.py
 bag_recover|src/ins_bag/ins_bag/recover.py|*|tests/bag/test_bag_io.py tests/bag/test_foreign_bags.py
 daq_board|src/ins_daq_driver/ins_daq_driver/board.py|*|tests/daq/test_board.py tests/daq/test_board_file_gaps.py
 daq_sim_source|src/ins_daq_driver/ins_daq_driver/sim_source.py|*|tests/daq/test_sim.py tests/daq/test_source_contract.py
