@@ -75,3 +75,60 @@ def test_a_damaged_message_index_is_not_trusted(own_bag: Path, tmp_path: Path) -
     ref, got, _ = _both(bad, ["/imu/data_raw"], 500)
     assert got == ref and len(ref) > 5000
     assert np.all(np.diff([t for _, t, _ in got]) >= 0)
+
+
+def test_channel_ids_above_255_take_the_index_path(tmp_path: Path) -> None:
+    """A file with 300 channels (the IMU on channel 300, the temperature on 299): the index is
+    used (the channel check reads both bytes of the id) and gives what messages() gives."""
+    from foreign import stream
+    from ins_calib.simbag import simulate
+    from mcap.writer import Writer
+
+    from ins_bag.schema import message_definition
+
+    rec = simulate("static_level", 3.0, 300.0, seed=6)
+    path = tmp_path / "many.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema("std_msgs/msg/String", "ros2msg", b"string data\n")
+        for i in range(298):
+            w.register_channel(f"/unused_{i}", "cdr", sid)
+        chans = {}
+        for topic, msgtype in ((TEMP, "sensor_msgs/msg/Temperature"),
+                               (IMU, "sensor_msgs/msg/Imu")):
+            s = w.register_schema(msgtype, "ros2msg", message_definition(msgtype).encode())
+            chans[topic] = w.register_channel(topic, "cdr", s)
+        assert chans[IMU] >= 256 and chans[TEMP] >= 256
+        for seq, (topic, t, data) in enumerate(stream(rec)):
+            w.add_message(chans[topic], log_time=t, data=data, publish_time=t, sequence=seq)
+        w.finish()
+    ref, got, _ = _both(path, [IMU, TEMP], 1000)
+    assert got == ref and len(ref) > 900
+    with BagReader(path) as r:
+        assert chunk_columns(r, r.chunks[0], {chans[IMU]: 0, chans[TEMP]: 1}, 0, 2**64) \
+            is not None
+
+
+def test_an_index_entry_past_the_chunk_end_is_not_followed(own_bag: Path, tmp_path: Path) -> None:
+    """An entry that points into the last bytes of the chunk (too close to its end for a Message
+    record's header) sends the chunk the ordinary way instead of reading past the records."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    with open(own_bag, "rb") as fh:
+        sizes = [rec.uncompressed_size for rec in StreamReader(fh, emit_chunks=True).records
+                 if isinstance(rec, Chunk)]
+    raw = bytearray(own_bag.read_bytes())
+    with BagReader(own_bag) as r:
+        chunk = r.chunks[1]
+        cid = next(cid for cid, c in r.channels.items() if c.topic == "/imu/data_raw")
+        at = chunk.index_offsets[cid]
+    pos = at + 1 + 8 + 2 + 4 + 8  # the first entry's offset field
+    raw[pos:pos + 8] = (sizes[1] - 20).to_bytes(8, "little")
+    bad = tmp_path / "past.mcap"
+    bad.write_bytes(bytes(raw))
+    with BagReader(bad) as r:
+        assert chunk_columns(r, r.chunks[1], {cid: 0}, 0, 2**64) is None
+    ref, got, _ = _both(bad, ["/imu/data_raw"], 500)
+    assert got == ref and len(ref) > 5000
