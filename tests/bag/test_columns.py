@@ -45,9 +45,10 @@ def test_own_bag_same_messages_same_order(own_bag: Path, batch: int) -> None:
     ref, got, sizes = _both(own_bag, topics, batch)
     assert len(ref) > 6000 and got == ref
     assert all(s == batch for s in sizes[:-1]) and 0 < sizes[-1] <= batch
-    with BagReader(own_bag) as r:  # the fast path really was taken for these chunks
+    with BagReader(own_bag) as r:  # the fast path really was taken, for every chunk
         wanted = {cid: 0 for cid, c in r.channels.items() if c.topic == "/imu/data_raw"}
-        assert chunk_columns(r, r.chunks[0], wanted, 0, 2**64) is not None
+        assert len(r.chunks) > 3
+        assert all(chunk_columns(r, c, wanted, 0, 2**64) is not None for c in r.chunks)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -131,4 +132,32 @@ def test_an_index_entry_past_the_chunk_end_is_not_followed(own_bag: Path, tmp_pa
     with BagReader(bad) as r:
         assert chunk_columns(r, r.chunks[1], {cid: 0}, 0, 2**64) is None
     ref, got, _ = _both(bad, ["/imu/data_raw"], 500)
+    assert got == ref and len(ref) > 5000
+
+
+def _damaged(own_bag: Path, tmp_path: Path, edit: str) -> tuple[Path, int]:
+    """A copy of ``own_bag`` with chunk 1's index damaged (``edit``); the IMU channel id."""
+    raw = bytearray(own_bag.read_bytes())
+    with BagReader(own_bag) as r:
+        chunk = r.chunks[1]
+        ids = {c.topic: cid for cid, c in r.channels.items()}
+        imu, temp = ids["/imu/data_raw"], ids["/imu/temperature"]
+        at_imu, at_temp = chunk.index_offsets[imu], chunk.index_offsets[temp]
+    if edit == "other_channel":  # the IMU's first entry points at a temperature record
+        first_temp = at_temp + 15 + 8
+        raw[at_imu + 23:at_imu + 31] = raw[first_temp:first_temp + 8]
+    else:  # the IMU's MessageIndex record is not one
+        raw[at_imu] = 0x05
+    path = tmp_path / f"{edit}.mcap"
+    path.write_bytes(bytes(raw))
+    return path, imu
+
+
+@pytest.mark.parametrize("edit", ["other_channel", "not_an_index_record"])
+def test_an_index_that_does_not_match_its_records_is_not_trusted(
+        own_bag: Path, tmp_path: Path, edit: str) -> None:
+    bad, imu = _damaged(own_bag, tmp_path, edit)
+    with BagReader(bad) as r:
+        assert chunk_columns(r, r.chunks[1], {imu: 0}, 0, 2**64) is None
+    ref, got, _ = _both(bad, ["/imu/data_raw", "/imu/temperature"], 500)
     assert got == ref and len(ref) > 5000
