@@ -48,7 +48,7 @@ def test_own_bag_same_messages_same_order(own_bag: Path, batch: int) -> None:
     with BagReader(own_bag) as r:  # the fast path really was taken, for every chunk
         wanted = {cid: 0 for cid, c in r.channels.items() if c.topic == "/imu/data_raw"}
         assert len(r.chunks) > 3
-        assert all(chunk_columns(r, c, wanted, 0, 2**64) is not None for c in r.chunks)
+        assert all(chunk_columns(r, c, wanted) is not None for c in r.chunks)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -72,7 +72,7 @@ def test_a_damaged_message_index_is_not_trusted(own_bag: Path, tmp_path: Path) -
     raw[pos:pos + 8] = (int.from_bytes(raw[pos:pos + 8], "little") + 3).to_bytes(8, "little")
     bad.write_bytes(bytes(raw))
     with BagReader(bad) as r:
-        assert chunk_columns(r, r.chunks[1], {cid: 0}, 0, 2**64) is None
+        assert chunk_columns(r, r.chunks[1], {cid: 0}) is None
     ref, got, _ = _both(bad, ["/imu/data_raw"], 500)
     assert got == ref and len(ref) > 5000
     assert np.all(np.diff([t for _, t, _ in got]) >= 0)
@@ -107,7 +107,7 @@ def test_channel_ids_above_255_take_the_index_path(tmp_path: Path) -> None:
     ref, got, _ = _both(path, [IMU, TEMP], 1000)
     assert got == ref and len(ref) > 900
     with BagReader(path) as r:
-        assert chunk_columns(r, r.chunks[0], {chans[IMU]: 0, chans[TEMP]: 1}, 0, 2**64) \
+        assert chunk_columns(r, r.chunks[0], {chans[IMU]: 0, chans[TEMP]: 1}) \
             is not None
 
 
@@ -130,7 +130,7 @@ def test_an_index_entry_past_the_chunk_end_is_not_followed(own_bag: Path, tmp_pa
     bad = tmp_path / "past.mcap"
     bad.write_bytes(bytes(raw))
     with BagReader(bad) as r:
-        assert chunk_columns(r, r.chunks[1], {cid: 0}, 0, 2**64) is None
+        assert chunk_columns(r, r.chunks[1], {cid: 0}) is None
     ref, got, _ = _both(bad, ["/imu/data_raw"], 500)
     assert got == ref and len(ref) > 5000
 
@@ -158,6 +158,6 @@ def test_an_index_that_does_not_match_its_records_is_not_trusted(
         own_bag: Path, tmp_path: Path, edit: str) -> None:
     bad, imu = _damaged(own_bag, tmp_path, edit)
     with BagReader(bad) as r:
-        assert chunk_columns(r, r.chunks[1], {imu: 0}, 0, 2**64) is None
+        assert chunk_columns(r, r.chunks[1], {imu: 0}) is None
     ref, got, _ = _both(bad, ["/imu/data_raw", "/imu/temperature"], 500)
     assert got == ref and len(ref) > 5000

@@ -104,11 +104,11 @@ def _times_and_ends(records: bytes, offs: NDArray[np.int64], cids: NDArray[np.in
     return _u64(buf, offs + 15), end
 
 
-def chunk_columns(ix: BagIndex, chunk: ChunkInfo, wanted: dict[int, int], lo: int, hi: int
+def chunk_columns(ix: BagIndex, chunk: ChunkInfo, wanted: dict[int, int]
                   ) -> tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]] | None:
     """(topic index, log time, data) of the chunk's messages on the channels of ``wanted``
-    (channel id -> topic index) with ``lo <= log time < hi``, in log-time order (ties in file
-    order); None when the chunk's index cannot be used (then read it the ordinary way)."""
+    (channel id -> topic index), in log-time order (ties in file order); None when the chunk's
+    index cannot be used (then read it the ordinary way)."""
     pos = _positions(ix, chunk, wanted)
     if pos is None:
         return None
@@ -121,8 +121,6 @@ def chunk_columns(ix: BagIndex, chunk: ChunkInfo, wanted: dict[int, int], lo: in
     if te is None:
         return None
     lt, end = te
-    keep = (lt >= lo) & (lt < hi)
-    offs, tix, lt, end = offs[keep], tix[keep], lt[keep], end[keep]
     order = np.lexsort((offs, lt))
     starts = (offs[order] + 9 + MSG.size).tolist()
     data = [records[s:e] for s, e in zip(starts, end[order].tolist(), strict=True)]

@@ -230,7 +230,7 @@ class BagReader(BagIndex):
         group_end = -1
         for chunk in [*chunks, None]:
             if group and (chunk is None or chunk.start_ns >= group_end):
-                cols = chunk_columns(self, group[0], wanted, 0, 2**64) if len(group) == 1 \
+                cols = chunk_columns(self, group[0], wanted) if len(group) == 1 \
                     else None
                 if cols is not None:
                     yield cols
