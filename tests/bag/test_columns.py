@@ -111,7 +111,9 @@ def test_channel_ids_above_255_take_the_index_path(tmp_path: Path) -> None:
             is not None
 
 
-def test_an_index_entry_past_the_chunk_end_is_not_followed(own_bag: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("back", [20, 5])
+def test_an_index_entry_past_the_chunk_end_is_not_followed(own_bag: Path, tmp_path: Path,
+                                                           back: int) -> None:
     """An entry that points into the last bytes of the chunk (too close to its end for a Message
     record's header) sends the chunk the ordinary way instead of reading past the records."""
     from mcap.records import Chunk
@@ -126,7 +128,7 @@ def test_an_index_entry_past_the_chunk_end_is_not_followed(own_bag: Path, tmp_pa
         cid = next(cid for cid, c in r.channels.items() if c.topic == "/imu/data_raw")
         at = chunk.index_offsets[cid]
     pos = at + 1 + 8 + 2 + 4 + 8  # the first entry's offset field
-    raw[pos:pos + 8] = (sizes[1] - 20).to_bytes(8, "little")
+    raw[pos:pos + 8] = (sizes[1] - back).to_bytes(8, "little")
     bad = tmp_path / "past.mcap"
     bad.write_bytes(bytes(raw))
     with BagReader(bad) as r:
@@ -161,3 +163,32 @@ def test_an_index_that_does_not_match_its_records_is_not_trusted(
         assert chunk_columns(r, r.chunks[1], {imu: 0}) is None
     ref, got, _ = _both(bad, ["/imu/data_raw", "/imu/temperature"], 500)
     assert got == ref and len(ref) > 5000
+
+
+def test_a_topic_with_one_message_in_a_chunk(tmp_path: Path) -> None:
+    """One message of a rare topic among the IMU stream: read alone and with the IMU."""
+    from foreign import stream
+    from mcap.writer import Writer
+
+    from ins_bag.schema import message_definition
+
+    rec = simulate("static_level", 2.0, 300.0, seed=7)
+    msgs = stream(rec)
+    path = tmp_path / "rare.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="test")
+        s = w.register_schema("sensor_msgs/msg/Imu", "ros2msg",
+                              message_definition("sensor_msgs/msg/Imu").encode())
+        imu = w.register_channel(IMU, "cdr", s)
+        rare = w.register_channel("/rare", "cdr", s)
+        for seq, (_, t, data) in enumerate(m for m in msgs if m[0] == IMU):
+            w.add_message(imu, log_time=t, data=data, publish_time=t, sequence=seq)
+            if seq == 100:
+                w.add_message(rare, log_time=t + 1, data=data, publish_time=t, sequence=0)
+        w.finish()
+    for topics in (["/rare"], ["/rare", IMU]):
+        ref, got, _ = _both(path, topics, 64)
+        assert got == ref and any(t == "/rare" for t, _, _ in got), topics
+    with BagReader(path) as r:
+        assert chunk_columns(r, r.chunks[0], {rare: 0}) is not None
