@@ -148,12 +148,7 @@ class BagReader(BagIndex):
         In a closed (indexed) file a damaged chunk raises :class:`BagFormatError`; in a file
         cut short the readable messages are given and the damage is in :attr:`problems`.
         """
-        wanted: set[str] | None = None
-        if topics is not None:
-            wanted = set()
-            for t in topics:
-                wanted.add(t)
-                wanted.add(t if t.startswith("/") else "/" + t)
+        wanted = None if topics is None else _topic_names(topics)
         lo = 0 if start_ns is None else start_ns
         hi = 2**64 if end_ns is None else end_ns
         chan_ok: dict[int, tuple[str, str] | None] = {}
@@ -175,17 +170,7 @@ class BagReader(BagIndex):
             for chunk in chunks:
                 yield from self._chunk_selection(chunk, sel, lo, hi, sort=False)
             return
-        chunks.sort(key=lambda c: (c.start_ns, c.offset))
-        group: list[ChunkInfo] = []
-        group_end = -1
-        for chunk in chunks:
-            # a chunk starting where the group ends needs no merge: ties keep file order
-            if group and chunk.start_ns >= group_end:
-                yield from self._merge(group, sel, lo, hi)
-                group = []
-            group.append(chunk)
-            group_end = max(group_end, chunk.end_ns)
-        if group:
+        for group in _time_groups(chunks):
             yield from self._merge(group, sel, lo, hi)
 
     def message_columns(self, topics: Iterable[str], batch: int = 8192
@@ -194,7 +179,7 @@ class BagReader(BagIndex):
         :class:`~ins_bag.columns.MessageColumns` of ``batch`` messages each (the last one fewer):
         chunks through their MessageIndex records (:mod:`ins_bag.columns`), the rest (no index,
         chunks overlapping in time, no chunks) through :meth:`messages`."""
-        wanted_topics = {t if t.startswith("/") else "/" + t for t in topics} | set(topics)
+        wanted_topics = _topic_names(topics)
         chans = {cid: c.topic for cid, c in self.channels.items() if c.topic in wanted_topics}
         names = sorted(set(chans.values()))
         wanted = {cid: names.index(t) for cid, t in chans.items()}
@@ -224,22 +209,13 @@ class BagReader(BagIndex):
         if self._unchunked or not wanted:
             yield from from_messages(iter(self.messages(names)))
             return
-        chunks.sort(key=lambda c: (c.start_ns, c.offset))
         sel = {cid: (names[k], self._msgtype(self.channels[cid])) for cid, k in wanted.items()}
-        group: list[ChunkInfo] = []
-        group_end = -1
-        for chunk in [*chunks, None]:
-            if group and (chunk is None or chunk.start_ns >= group_end):
-                cols = chunk_columns(self, group[0], wanted) if len(group) == 1 \
-                    else None
-                if cols is not None:
-                    yield cols
-                else:
-                    yield from from_messages(self._merge(group, sel.get, 0, 2**64))
-                group = []
-            if chunk is not None:
-                group.append(chunk)
-                group_end = max(group_end, chunk.end_ns)
+        for group in _time_groups(chunks):
+            cols = chunk_columns(self, group[0], wanted) if len(group) == 1 else None
+            if cols is not None:
+                yield cols
+            else:
+                yield from from_messages(self._merge(group, sel.get, 0, 2**64))
 
     # -- log-time order ---------------------------------------------------------------------
 
@@ -358,3 +334,23 @@ def _split(parts: list[tuple[NDArray[np.intp], NDArray[np.int64], list[bytes]]],
     data = [d for p in parts for d in p[2]]
     rest = [(tix[n:], lt[n:], data[n:])] if len(data) > n else []
     return (tix[:n], lt[:n], data[:n]), rest
+
+
+def _topic_names(topics: Iterable[str]) -> set[str]:
+    """The topics as given and with a leading ``/``."""
+    return {n for t in topics for n in (t, t if t.startswith("/") else "/" + t)}
+
+
+def _time_groups(chunks: list[ChunkInfo]) -> Iterator[list[ChunkInfo]]:
+    """``chunks`` by start time in groups that overlap in time (each group merged by log time;
+    a chunk starting where the group ends needs no merge: ties keep file order)."""
+    group: list[ChunkInfo] = []
+    group_end = -1
+    for chunk in sorted(chunks, key=lambda c: (c.start_ns, c.offset)):
+        if group and chunk.start_ns >= group_end:
+            yield group
+            group = []
+        group.append(chunk)
+        group_end = max(group_end, chunk.end_ns)
+    if group:
+        yield group
