@@ -21,16 +21,10 @@ import time
 from collections.abc import Iterable
 from typing import Any
 
-from benchcase import Figure, case
+from benchcase import Figure, case, cpu_s
 from harness import ProcessManager, RosHarness, repo_root
 
 WINDOW_S = 20.0
-
-
-def _cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as fh:
-        fields = fh.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -74,9 +68,9 @@ class _OdomLatency:
 
     def window_with_cpu(self, seconds: float, pid: int) -> tuple[list[float], float]:
         """:meth:`window` and the CPU of process ``pid`` over it, % of one core."""
-        c0, w0 = _cpu_s(pid), time.monotonic()
+        c0, w0 = cpu_s(pid), time.monotonic()
         samples = self.window(seconds)
-        return samples, 100.0 * (_cpu_s(pid) - c0) / (time.monotonic() - w0)
+        return samples, 100.0 * (cpu_s(pid) - c0) / (time.monotonic() - w0)
 
     def window(self, seconds: float) -> list[float]:
         self.samples = []
@@ -116,7 +110,7 @@ def _ws_window(url: str, seconds: float, lat: _OdomLatency, procs: dict[str, int
                 s.ws_connect(url.replace("http://", "ws://") + "ws") as w:
             await w.receive(timeout=10)
             await asyncio.sleep(2.0)
-            c0 = {k: _cpu_s(pid) for k, pid in procs.items()}
+            c0 = {k: cpu_s(pid) for k, pid in procs.items()}
             lat.samples, lat.recording = [], True
             t0 = time.monotonic()
             while time.monotonic() - t0 < seconds:
@@ -127,7 +121,7 @@ def _ws_window(url: str, seconds: float, lat: _OdomLatency, procs: dict[str, int
                     pass
             lat.recording = False
             dt = time.monotonic() - t0
-            out["cpu"] = {k: 100.0 * (_cpu_s(pid) - c0[k]) / dt for k, pid in procs.items()}
+            out["cpu"] = {k: 100.0 * (cpu_s(pid) - c0[k]) / dt for k, pid in procs.items()}
             out["ws_frames_per_s"] = frames / dt
         return frames
 
@@ -155,7 +149,7 @@ def _page_window(url: str, seconds: float, lat: _OdomLatency, procs: dict[str, i
                 raise RuntimeError("the page got no frames")
             page.wait_for_timeout(100)
         page.wait_for_timeout(2000)
-        c0 = {k: _cpu_s(pid) for k, pid in procs.items()}
+        c0 = {k: cpu_s(pid) for k, pid in procs.items()}
         f0, w0 = page.evaluate("window.cockpit.frames"), time.monotonic()
         fps: list[float] = []
         page_lat: list[float] = []
@@ -167,7 +161,7 @@ def _page_window(url: str, seconds: float, lat: _OdomLatency, procs: dict[str, i
         lat.recording = False
         w1 = time.monotonic()
         out["ws_frames_per_s"] = (page.evaluate("window.cockpit.frames") - f0) / (w1 - w0)
-        out["cpu"] = {k: 100.0 * (_cpu_s(pid) - c0[k]) / (w1 - w0) for k, pid in procs.items()}
+        out["cpu"] = {k: 100.0 * (cpu_s(pid) - c0[k]) / (w1 - w0) for k, pid in procs.items()}
         out["fps"] = fps[4:] or fps
         out["page_latency_ms"] = [v for v in page_lat if v is not None]
         out["odom_latency_ms"] = list(lat.samples)

@@ -16,7 +16,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from benchcase import Figure, case
+from benchcase import Figure, case, cpu_s
 from harness import ProcessManager, RosHarness, repo_root
 from ins_daq_driver.board import Board, load_board
 
@@ -101,12 +101,6 @@ def _run_node(procs: ProcessManager, ros: RosHarness, rate: float, seconds: floa
 _RUNS = itertools.count()
 
 
-def _cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as fh:
-        fields = fh.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def _latency_run(procs: ProcessManager, ros: RosHarness, rate: float, daq_params: list[str],
                  seconds: float, nav_params: list[str] | None = None) -> dict[str, float]:
     """daq_node (and with ``nav_params`` strapdown_node) for ``seconds``: stamp -> receipt of
@@ -152,10 +146,10 @@ def _latency_run(procs: ProcessManager, ros: RosHarness, rate: float, daq_params
                                + ("" if nav is None else nav.output()[-300:]))
         ros.spin_for(2.0)
         n0, w0 = len(lat), time.monotonic()
-        c0 = {"daq": _cpu_s(daq.pid)} | ({} if nav is None else {"nav": _cpu_s(nav.pid)})
+        c0 = {"daq": cpu_s(daq.pid)} | ({} if nav is None else {"nav": cpu_s(nav.pid)})
         ros.spin_for(seconds)
         n1, w1 = len(lat), time.monotonic()
-        c1 = {"daq": _cpu_s(daq.pid)} | ({} if nav is None else {"nav": _cpu_s(nav.pid)})
+        c1 = {"daq": cpu_s(daq.pid)} | ({} if nav is None else {"nav": cpu_s(nav.pid)})
     finally:
         for p in (nav, daq):
             if p is not None:

@@ -19,17 +19,11 @@ import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from benchcase import Figure, case
+from benchcase import Figure, case, cpu_s
 from harness import ProcessManager, repo_root
 
 WARM_S = 10.0
 EVERY_SAMPLE = ["odom_rate_hz:=0.0", "imu_data_rate_hz:=0.0", "attitude_rate_hz:=0.0"]
-
-
-def _cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as fh:
-        fields = fh.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _wait_output(proc: object, text: str, timeout_s: float) -> None:
@@ -61,10 +55,10 @@ def _graph(tag: str, nav_params: list[str], seconds: float, log_dir: Path) -> di
         _wait_output(daq, "source running", 60.0)
         time.sleep(WARM_S)
         pids = {"daq_node": daq.pid, "strapdown_node": nav.pid, "recorder": rec.pid}
-        c0, w0 = {k: _cpu_s(p) for k, p in pids.items()}, time.monotonic()
+        c0, w0 = {k: cpu_s(p) for k, p in pids.items()}, time.monotonic()
         time.sleep(seconds)
         w1 = time.monotonic()
-        out |= {k: 100.0 * (_cpu_s(p) - c0[k]) / (w1 - w0) for k, p in pids.items()}
+        out |= {k: 100.0 * (cpu_s(p) - c0[k]) / (w1 - w0) for k, p in pids.items()}
         procs.stop(nav)
         procs.stop(daq)
         time.sleep(0.5)

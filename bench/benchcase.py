@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-__all__ = ["REGISTRY", "Case", "Figure", "case"]
+__all__ = ["REGISTRY", "Case", "Figure", "case", "cpu_s"]
 
 
 @dataclass(frozen=True)
@@ -38,3 +39,10 @@ def case(name: str) -> Callable[[Callable[[], Iterable[Figure]]], Callable[[], I
         REGISTRY.append(Case(name, (fn.__doc__ or "").strip().split("\n")[0], fn))
         return fn
     return deco
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU time of process ``pid`` so far, s (``/proc/PID/stat``)."""
+    with open(f"/proc/{pid}/stat") as fh:
+        fields = fh.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
