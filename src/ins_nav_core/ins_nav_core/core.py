@@ -165,29 +165,32 @@ class NavCore(TemperatureInputs, NavViews):
         """
         t_ns = np.ascontiguousarray(t_ns, dtype=np.int64)
         imu = np.ascontiguousarray(imu, dtype=np.float64).reshape(-1, 6)
-        if len(t_ns) and (self.t_received_ns is None or int(t_ns[-1]) > self.t_received_ns
-                          or int(t_ns[0]) < (self._t_prev_ns or 0)):
-            self.t_received_ns = int(t_ns[-1])
-        self.aiding.flush()
         n = len(t_ns)
+        if n:
+            last, rec = int(t_ns[-1]), self.t_received_ns
+            if rec is None or last > rec or int(t_ns[0]) < (self._t_prev_ns or 0):
+                self.t_received_ns = last
+        aid = self._aid
+        if aid:  # a roll-back is asked for only by a GPS measurement (aiding active)
+            self.aiding.flush()
         out = np.empty((n, N_SOLUTION))
         cov = np.empty((n, N_COVARIANCE))
         valid = np.zeros(n, dtype=np.bool_)
         monotone = n < 2 or bool(np.all(t_ns[1:] > t_ns[:-1]))
+        st, cfg, P = self._st, self._cfg, self.errors.P
         i = 0
         while i < n:
             if self.phase is NavPhase.NAVIGATING:
-                end = self._navigable_end(t_ns, i, monotone)
-                if self._aid:
+                end = self._navigable_end(t_ns, i, monotone) if self._temp_pending else n
+                if aid:
                     end = self._aiding_end(t_ns, i, end, monotone)
-                j = _step.navigate_block(t_ns[:end], imu[:end], self._st, self._cfg,
-                                         self.errors.P, out, cov, i)
-                if self._aid and j > i:
-                    self.aiding.after_block(t_ns[i:j], imu[i:j])
+                j = _step.navigate_block(t_ns, imu, st, cfg, P, out, cov, valid, i, end)
                 if j > i:
-                    valid[i:j] = True
-                    self.counters.samples += j - i
-                    self.counters.outputs += j - i
+                    if aid:
+                        self.aiding.after_block(t_ns[i:j], imu[i:j])
+                    c = self.counters
+                    c.samples += j - i
+                    c.outputs += j - i
                     self._t_prev_ns = int(t_ns[j - 1])
                     i = j
                     if i >= n:
@@ -221,6 +224,7 @@ class NavCore(TemperatureInputs, NavViews):
         n = len(t_ns)
         out = np.empty((n, N_SOLUTION))
         cov = np.empty((n, N_COVARIANCE))
+        valid = np.zeros(n, dtype=np.bool_)
         s = self._st[0]
         ev = list(comp_events)
         i = 0
@@ -232,8 +236,8 @@ class NavCore(TemperatureInputs, NavViews):
                                                                           has_temp, comp_on)
             end = n if not ev else int(np.searchsorted(t_ns, ev[0][0], side="left"))
             end = self._aiding_end(t_ns, i, max(end, i + 1), True)
-            j = _step.navigate_block(t_ns[:end], imu[:end], self._st, self._cfg,
-                                     self.errors.P, out, cov, i)
+            j = _step.navigate_block(t_ns, imu, self._st, self._cfg, self.errors.P, out, cov,
+                                     valid, i, end)
             if j <= i:
                 break  # cannot happen for samples navigated before; never loop forever
             self.aiding.after_block(t_ns[i:j], imu[i:j])
@@ -293,7 +297,7 @@ class NavCore(TemperatureInputs, NavViews):
         if self.phase is NavPhase.NAVIGATING:  # t_prev < t_ns within the gap: a plain step
             _step.navigate_block(np.array([t_ns], dtype=np.int64), row.reshape(1, 6), self._st,
                                  self._cfg, self.errors.P, out.reshape(1, -1),
-                                 cov.reshape(1, -1), 0)
+                                 cov.reshape(1, -1), np.zeros(1, dtype=np.bool_), 0, 1)
             self.counters.outputs += 1
             return True
         if self.phase is NavPhase.INITIALISING:

@@ -182,13 +182,13 @@ def nav_step(s: Any, cfg: Any, P: Any, t: int, ax: float, ay: float, az: float,
 
 @njit(cache=True)
 def navigate_block(t_ns: Any, imu: Any, st: Any, cfg_a: Any, P: Any, out: Any, cov: Any,
-                   start: int) -> int:
-    """Navigate samples ``start``, ``start + 1``, … of the block (``imu`` (N, 6) = f, ω);
-    returns the index of the first sample not processed (``len(t_ns)`` when all were; otherwise
-    that sample is an event for the Python pipeline)."""
+                   valid: Any, start: int, end: int) -> int:
+    """Navigate samples ``start``, ``start + 1``, … before ``end`` of the block (``imu`` (N, 6)
+    = f, ω), setting ``valid`` of each; returns the index of the first sample not processed
+    (``end`` when all were; otherwise that sample is an event for the Python pipeline)."""
     s = st[0]
     cfg = cfg_a[0]
-    n = t_ns.shape[0]
+    n = min(end, t_ns.shape[0])
     gap = cfg["gap_threshold_s"]
     amax = cfg["plausible_accel_m_s2"]
     wmax = cfg["plausible_rate_rad_s"]
@@ -207,6 +207,7 @@ def navigate_block(t_ns: Any, imu: Any, st: Any, cfg_a: Any, P: Any, out: Any, c
         if t <= t_prev or (t - t_prev) * 1e-9 > gap:
             return i
         nav_step(s, cfg, P, t, ax, ay, az, wx, wy, wz, out[i], cov[i])
+        valid[i] = True
         i += 1
     return n
 
@@ -311,7 +312,8 @@ def warm_up() -> None:
         cfg[0]["covariance_interval_s"] = 0.05
         P = np.eye(N_ERR)
         navigate_block(np.array([1, 2], dtype=np.int64), np.zeros((2, 6)), st, cfg, P,
-                       np.zeros((2, N_SOLUTION)), np.zeros((2, N_COVARIANCE)), 0)
+                       np.zeros((2, N_SOLUTION)), np.zeros((2, N_COVARIANCE)),
+                       np.zeros(2, dtype=np.bool_), 0, 2)
         propagate_now(st, cfg, P)
         apply_correction(st, cfg, np.zeros(N_ERR))
         rotate_heading(st, cfg, 0.0)
