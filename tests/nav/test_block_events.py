@@ -174,6 +174,25 @@ def test_one_bad_value_is_refused_on_every_channel_at_any_offset(
         _same_as_blocks_of_one(t_ns, imu, block, with_temp, valid, out)
 
 
+@pytest.mark.parametrize("block", (1, 6))
+@pytest.mark.parametrize("channel", range(6), ids=CHANNELS)
+def test_a_reading_exactly_at_the_plausible_limit_is_navigated(channel: int, block: int) -> None:
+    """A reading of exactly plausible_accel_m_s2 / plausible_rate_rad_s (100 m/s², 10 rad/s) is
+    not 'beyond' the limit: it is navigated like one a hair below it, by the compiled loop and
+    by the sample-by-sample path alike (a loop that stopped at the limit handed the sample to a
+    path that counted it navigated without integrating it)."""
+    limit = 100.0 if channel < 3 else 10.0
+    k = _offsets(block)[-1]
+    runs = []
+    for value in (limit, np.nextafter(limit, 0.0)):
+        t_ns, imu = _imu()
+        imu[k, channel] = value
+        core, valid, out = _run(t_ns, imu, block, False)
+        assert core.counters.rejected_implausible == 0 and valid[k:].all()
+        runs.append(out)
+    assert np.abs(runs[0][k:] - runs[1][k:]).max() <= 1e-6
+
+
 # ---------------------------------------------------------------- temperature timeout
 TIMEOUT_S = 0.7  # temperature_timeout_s (not the default 2 s)
 PER_C = 0.003  # rad/s (and m/s²) per °C: a correction of several 1e-3 after 1–2 °C
