@@ -56,3 +56,28 @@ def test_quaternion_to_paper_euler_round_trip(heading0_deg: float) -> None:
     q_xyzw = q_wxyz[:, [1, 2, 3, 0]]
     back = quat_to_paper_euler(q_xyzw, math.radians(heading0_deg))
     np.testing.assert_allclose(back, eul, atol=1e-9)
+
+
+def test_demo_labels_the_live_run_with_the_configuration_it_really_ran() -> None:
+    """The drift table's title and the comparison's live row name the preset, every --param
+    and --params-file and a missing GPS (a Table 4 run on the noisier board file said
+    'config/ defaults')."""
+    import argparse
+
+    from ins_bringup import demo
+
+    def label(*argv: str) -> str:
+        p = argparse.ArgumentParser()
+        demo.add_arguments(p)
+        return demo.configuration_label(p.parse_args(list(argv)))
+
+    assert label() == "config/ defaults (GPS filter, ZUPT, NHC)"
+    assert label("--no-gps") == ("config/ defaults (ZUPT, NHC, innovation-gated righting), "
+                                 "no GPS")
+    assert label("--preset", "paper_unregulated", "--no-gps", "--param",
+                 "daq_node.board_file=board_eth2000_table4.yaml") == (
+        "preset paper_unregulated, daq_node.board_file=board_eth2000_table4.yaml, no GPS")
+    assert label("--params-file", "strapdown_node=my.yaml", "--param",
+                 "strapdown_node.righting=false") == (
+        "config/ defaults (GPS filter, ZUPT, NHC), strapdown_node.righting=false, "
+        "params file strapdown_node=my.yaml")

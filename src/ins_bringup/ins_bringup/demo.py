@@ -29,7 +29,7 @@ from ins_common.errors import InsError
 from ins_common.ros.runner import StopSignals
 from ins_sim.trajectory import SCENARIOS
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "configuration_label", "run"]
 
 
 
@@ -164,14 +164,15 @@ def _run(args: argparse.Namespace, opts: bringup.BringupOptions, bag: Path, init
     print(f"ins demo: {len(data.t_s)} odometry messages over {data.t_s[-1]:.1f} s of navigation")
     truth = "the simulated truth" if rec.has_truth else "a board at rest"
     live_rows = drift_rows(data)
+    label = configuration_label(args)
     print(format_table(live_rows, f"Drift of the live run against {truth} ({args.scenario}, "
-                                  "config/ defaults)"))
+                                  f"{label})"))
     if line := report.gps_comparison(rec):
         print(line)
     png = report.plot_recording(rec, bag.with_suffix(".png"),
                                 title=f"ins demo: {args.scenario}")
     if not interrupted and not args.no_replay:
-        runs = [("live: config/ defaults (GPS filter, ZUPT, NHC)", live_rows)]
+        runs = [(f"live: {label}", live_rows)]
         for label, name, sets in REPLAYS:
             out_bag = out / f"replay_{name}.mcap"
             if not _replay(bag, out_bag, sets, stop):
@@ -185,6 +186,22 @@ def _run(args: argparse.Namespace, opts: bringup.BringupOptions, bag: Path, init
                                       "recorded IMU data), against the paper:"))
     print(f"\nbag:  {bag}\nplot: {png}\nlook again later with: ins report {bag}")
     return 0
+
+
+def configuration_label(args: argparse.Namespace) -> str:
+    """What the live run really ran: the defaults or the preset, every ``--param``, every
+    ``--params-file``, and whether the GPS was left out."""
+    if getattr(args, "preset", None):
+        parts = [f"preset {args.preset}"]
+    elif args.no_gps:
+        parts = ["config/ defaults (ZUPT, NHC, innovation-gated righting)"]
+    else:
+        parts = ["config/ defaults (GPS filter, ZUPT, NHC)"]
+    parts += list(getattr(args, "param", None) or [])
+    parts += [f"params file {f}" for f in getattr(args, "params_file", None) or []]
+    if args.no_gps:
+        parts.append("no GPS")
+    return ", ".join(parts)
 
 
 # Configurations replayed offline over the recorded IMU data (label, file name, ins replay
