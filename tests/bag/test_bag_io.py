@@ -467,6 +467,32 @@ def test_recover_keeps_the_input_compression_unless_told(tmp_path: Path, written
         assert r.compressions() == [out] and r.message_count == report.messages > 0
 
 
+@pytest.mark.parametrize(("chunks", "out"), [(["lz4", "zstd", "zstd"], "zstd"),
+                                             (["zstd", "lz4", "lz4"], "lz4"),
+                                             (["none", "lz4"], "none"),
+                                             (["lz4", "none"], "lz4")])
+def test_recover_of_mixed_chunks_keeps_the_compression_most_chunks_use(
+        tmp_path: Path, chunks: list[str], out: str) -> None:
+    """An input whose chunks use several compressions (a file appended to by two tools):
+    'as the input' is the one most of its chunks use, a tie goes to the first in the file."""
+    import lz4.frame
+    import zstandard
+
+    data = []
+    for i, comp in enumerate(chunks):
+        raw = _msg(i + 1)
+        body = {"none": raw, "lz4": lz4.frame.compress(raw),
+                "zstd": zstandard.ZstdCompressor().compress(raw)}[comp]
+        data.append(rec.chunk(T0_NS + i + 1, T0_NS + i + 1, len(raw), zlib.crc32(raw),
+                              "" if comp == "none" else comp, body))
+    src = _handmade(tmp_path / "mixed.mcap", data)
+    with BagReader(src) as r:
+        assert r.compressions() == sorted(set(chunks)) and r.message_count == len(chunks)
+    report = recover(src, tmp_path / "out.mcap")
+    with BagReader(tmp_path / "out.mcap") as r:
+        assert r.compressions() == [out] and r.message_count == report.messages == len(chunks)
+
+
 def test_recover_refuses_a_topic_that_is_not_ros2(tmp_path: Path) -> None:
     src = _handmade(tmp_path / "json.mcap", [_msg(1)],
                     [rec.channel(1, 0, "/json", "json", {})])

@@ -51,7 +51,7 @@ def recover(
                 f"{src}: {len(foreign)} topic(s) are not ROS 2 CDR (profile "
                 f"{reader.profile!r}; {topic}: {foreign[topic]}): ins recover rewrites ROS 2 "
                 "bags only (the mcap CLI's 'mcap recover' keeps any encoding); nothing written")
-        comp = compression or (reader.compressions() or ["zstd"])[0]
+        comp = compression or _input_compression(reader)
         if comp not in COMPRESSIONS:
             comp = "zstd"
         with BagWriter(dst, compression=comp, fsync=False, overwrite=overwrite) as writer:
@@ -72,11 +72,21 @@ def recover(
         return RecoverReport(n, topics, list(reader.problems), reader.closed_properly)
 
 
+def _input_compression(reader: BagReader) -> str:
+    """'As the input': the compression most of its chunks use (a tie: the one that comes first
+    in the file); zstd for an input without chunks."""
+    names = [c.compression or "none" for c in reader.chunks]
+    if not names:
+        return "zstd"
+    return max(dict.fromkeys(names), key=names.count)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="the damaged or cut-short .mcap file (left unchanged)")
     parser.add_argument("-o", "--output", required=True, help="the new, indexed .mcap file")
     parser.add_argument("--compression", choices=sorted(COMPRESSIONS),
-                        help="chunk compression of the output (default: as the input)")
+                        help="chunk compression of the output (default: as the input: the one "
+                             "most of its chunks use)")
     parser.add_argument("--overwrite", action="store_true", help="replace OUTPUT if it exists")
 
 
