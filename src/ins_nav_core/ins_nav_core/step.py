@@ -318,3 +318,20 @@ def warm_up() -> None:
         apply_correction(st, cfg, np.zeros(N_ERR))
         rotate_heading(st, cfg, 0.0)
         filter_update(st, cfg, P, np.eye(3, N_ERR), np.zeros(3), np.eye(3), 0.0)
+
+
+def _check_cache() -> None:
+    """numba's cache of these functions is keyed on this file only: drop it when any module
+    compiled into them changed (:mod:`ins_nav_core.jit_cache`)."""
+    from pathlib import Path
+
+    from numba.core.dispatcher import Dispatcher
+
+    from ins_nav_core import jit_cache
+
+    jit_cache.invalidate_if_stale(
+        [v for v in globals().values() if isinstance(v, Dispatcher)],
+        jit_cache.jitted_sources(Path(__file__).parent))
+
+
+_check_cache()
