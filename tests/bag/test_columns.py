@@ -192,3 +192,50 @@ def test_a_topic_with_one_message_in_a_chunk(tmp_path: Path) -> None:
         assert got == ref and any(t == "/rare" for t, _, _ in got), topics
     with BagReader(path) as r:
         assert chunk_columns(r, r.chunks[0], {rare: 0}) is not None
+
+
+def test_an_index_entry_pointing_at_the_channels_own_record_is_not_trusted(
+        tmp_path: Path) -> None:
+    """An index entry that points at the Channel record of the same channel inside the chunk
+    (its id sits where a Message record's channel id would): not a Message, read the ordinary
+    way."""
+    import struct
+
+    from foreign import stream
+    from mcap.writer import CompressionType, Writer
+
+    from ins_bag.mcap_records import Op
+    from ins_bag.schema import message_definition
+
+    msgs = [m for m in stream(simulate("static_level", 1.0, 300.0, seed=3)) if m[0] == IMU]
+    path = tmp_path / "chan.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.NONE)
+        w.start(profile="ros2", library="test")
+        s = w.register_schema("sensor_msgs/msg/Imu", "ros2msg",
+                              message_definition("sensor_msgs/msg/Imu").encode())
+        cid = w.register_channel(IMU, "cdr", s)
+        for seq, (_, t, data) in enumerate(msgs):
+            w.add_message(cid, log_time=t, data=data, publish_time=t, sequence=seq)
+        w.finish()
+    raw = bytearray(path.read_bytes())
+    with BagReader(path) as r:
+        chunk = r.chunks[0]
+        at = chunk.index_offsets[cid]
+        assert chunk.compression in ("", None)
+    # the chunk's records (uncompressed): find the Channel record of cid
+    records_at = chunk.offset + 1 + 8 + 8 + 8 + 8 + 4 + 4 + 8  # op, len, times, sizes, crc
+    assert raw[records_at - 12:records_at - 8] == b"\x00\x00\x00\x00"  # compression ""
+    pos, found = records_at, None
+    while found is None:
+        op, length = raw[pos], struct.unpack_from("<Q", raw, pos + 1)[0]
+        if op == Op.CHANNEL and struct.unpack_from("<H", raw, pos + 9)[0] == cid:
+            found = pos - records_at
+        pos += 9 + length
+    raw[at + 23:at + 31] = found.to_bytes(8, "little")  # the first entry's offset
+    bad = tmp_path / "chan_bad.mcap"
+    bad.write_bytes(bytes(raw))
+    with BagReader(bad) as r:
+        assert chunk_columns(r, r.chunks[0], {cid: 0}) is None
+    ref, got, _ = _both(bad, [IMU], 64)
+    assert got == ref and len(ref) == len(msgs)

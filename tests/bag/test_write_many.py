@@ -238,3 +238,28 @@ def test_time_flush_and_split_and_errors(tmp_path: Path) -> None:
     assert len(parts) >= 3
     got = [d for p in parts for _, _, _, d in _ours(p)]
     assert got == [r[3] for r in recs]
+
+
+def test_sequences_as_write_gives_them(tmp_path: Path) -> None:
+    """Sequence numbers given to write_many land in the Message records as ``write`` puts
+    them: modulo 2³² (the field is a uint32), read back by the mcap library."""
+    seqs = [0, 1, 5, 77, 2**32 + 7, 2**31 + 3, -1]
+    data = serialize_message(temperature(1))
+    files = {}
+    for how in ("write", "write_many"):
+        (tmp_path / how).mkdir()
+        path = files[how] = tmp_path / how / "run.mcap"  # the name is in the metadata
+        with BagWriter(path, "zstd") as w:
+            w.add_channel("/imu/temperature", "sensor_msgs/msg/Temperature")
+            times = [T0_NS + 1000 * i for i in range(len(seqs))]
+            if how == "write":
+                for t, q in zip(times, seqs, strict=True):
+                    w.write("/imu/temperature", data, t, sequence=q)
+            else:
+                w.write_many("/imu/temperature", [data] * len(seqs), np.array(times),
+                             sequences=np.array(seqs, dtype=np.int64))
+    for path in files.values():
+        with path.open("rb") as fh:
+            got = [m.sequence for _, _, m in make_reader(fh).iter_messages()]
+        assert got == [q % 2**32 for q in seqs]
+    assert files["write"].read_bytes() == files["write_many"].read_bytes()
