@@ -205,6 +205,8 @@ class TemperatureTracker:
         self.reset()
 
     def reset(self) -> None:
+        # (reference, model, b(T̄_ref, Ṫ_ref) per channel) of the last relative_biases call
+        self._ref_biases: tuple[TemperatureReference, CompensationModel, list[float]] | None = None
         self.t_ns: int | None = None
         self._t0_ns = 0
         self.latest_c = math.nan
@@ -294,10 +296,17 @@ class TemperatureTracker:
         for w, e in self._means.items():
             sd = noise * math.sqrt(e.var + ref.mean_vars[w])
             means[w] = ref.means[w] + _shrink(e.value - ref.means[w], z * sd)
+        cached = self._ref_biases
+        if cached is None or cached[0] is not ref or cached[1] is not model:
+            cached = self._ref_biases = (ref, model, [
+                c.bias(ref.means[c.mean_window_s], ref.dtdt[c.dtdt_tau_s])
+                for c in model.channels])
         out = []
-        for c in model.channels:
+        for c, b_ref in zip(model.channels, cached[2], strict=True):
             w, tau = c.mean_window_s, c.dtdt_tau_s
-            out.append(c.bias(means[w], dtdt[tau]) - c.bias(ref.means[w], ref.dtdt[tau]))
+            m, d = means[w], dtdt[tau]
+            # unchanged since the reference (the usual case at rest): exactly no correction
+            out.append(0.0 if m == ref.means[w] and d == ref.dtdt[tau] else c.bias(m, d) - b_ref)
         return tuple(out)
 
 
