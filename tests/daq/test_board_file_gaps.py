@@ -47,3 +47,16 @@ def test_a_board_axis_out_of_channel_order_names_the_expected_one(name: str, wro
     with pytest.raises(ConfigError) as info:
         parse_board(data)
     assert f"'channels.{name}.board_axis' must be {expected} (channel order)" in str(info.value)
+
+
+@pytest.mark.parametrize(("bits", "ok"), [(7, False), (8, True), (12, True), (24, True),
+                                          (25, False), (True, False), (12.0, False)])
+def test_adc_bits_are_an_integer_from_8_to_24(bits: object, ok: bool) -> None:
+    """Both ends of the documented range, and what is not an integer (YAML's true, 12.0)."""
+    data = yaml.safe_load(BOARD_YAML.read_text())
+    data["adc"]["bits"] = bits
+    if ok:
+        assert parse_board(copy.deepcopy(data)).bits == bits
+    else:
+        with pytest.raises(ConfigError, match=r"'adc.bits' must be an integer 8…24"):
+            parse_board(data)
