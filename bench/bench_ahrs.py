@@ -3,14 +3,16 @@
 The same simulated-board data (``ins_daq_driver.sim_source`` offline, 300 Hz, the paper's sensor
 errors, quantised; ``INS_BENCH_SEEDS`` seeds, median) go through the project's navigation core —
 the defaults (``config/strapdown_node.yaml``, no GPS) and the paper's presets — and through
-``ahrs.filters.Madgwick`` and ``ahrs.filters.Mahony`` (the package's default gains, started from
-the same rest: the board's initial attitude is the truth's, as ours is by the initialisation
-window). Figure: the RMS of the tilt error (angle between the estimated and the true vertical,
-heading left out) from the end of the initialisation window to the end. Scenarios: static_level
-(60 s), static_tilted (60 s at bank 5°, pitch 10°: set down tilted), gyrating (60 s, ±70°),
-turntable (60 s, 30°/s about the vertical), drive (130 s). The ahrs filters start from the true
-attitude (on a still board they then drift toward what the accelerometer offsets show, and
-away from it by what their uncorrected gyro offsets push). Static scenarios also show the tilt
+``ahrs.filters.Madgwick`` and ``ahrs.filters.Mahony`` (the package's default gains) started with
+what ours starts with: the tilt the accelerometers show over the initialisation window (heading
+from the truth; the figure leaves heading out). The same filters started from the true attitude,
+information no filter on a real board has, are shown beside them ("from the true attitude"; before
+24 Dec these were the only ahrs figures). Figure: the RMS of the tilt error (angle between the
+estimated and the true vertical, heading left out) from the end of the initialisation window to the
+end. Scenarios: static_level (60 s), static_tilted (60 s at bank 5°, pitch 10°: set down tilted),
+gyrating (60 s, ±70°), turntable (60 s, 30°/s about the vertical), drive (130 s). Started from the
+true attitude, the ahrs filters on a still board drift toward what the accelerometer offsets show,
+and away from it by what their uncorrected gyro offsets push. Static scenarios also show the tilt
 of the accelerometers' mean vertical: at rest a tilt and an accelerometer offset cannot be told
 apart, so this is the floor of any filter without GPS. Each scenario also gives the worst seed.
 
@@ -19,6 +21,7 @@ apart, so this is the floor of any filter without GPS. Each scenario also gives 
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from pathlib import Path
@@ -52,6 +55,27 @@ def _tilt_err_deg(up_est: Any, up_true: Any) -> Any:
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
+def _with_up(q: Any, up_b: Any) -> Any:
+    """The attitude ``q`` (w, x, y, z; body → earth) turned about a body axis by the smallest
+    rotation that makes its up (in body axes) point along ``up_b``: heading kept, tilt from
+    ``up_b``."""
+    u = _up_body_from_quat(np.asarray(q, dtype=float)[None, :])[0]
+    a = np.asarray(up_b, dtype=float) / np.linalg.norm(up_b)
+    axis = np.cross(u, a)
+    s, c = np.linalg.norm(axis), float(np.dot(u, a))
+    if s < 1e-15:
+        return np.asarray(q, dtype=float)
+    half = 0.5 * math.atan2(s, c)
+    # q ⊗ conj(r), r the body rotation taking u to a: up_body(q ⊗ r*) = R·u = a
+    r = np.concatenate([[math.cos(half)], -math.sin(half) * axis / s])
+    w1, x1, y1, z1 = q
+    w2, x2, y2, z2 = r
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
 def tilt_rms(scenario: str, seed: int) -> dict[str, float]:
     """Tilt RMS (degrees) per filter for one run."""
     from ahrs.filters import Madgwick, Mahony
@@ -72,11 +96,15 @@ def tilt_rms(scenario: str, seed: int) -> dict[str, float]:
         start = i0 if start is None else max(start, i0)
         err = _tilt_err_deg(_up_body_from_quat(out[:, 9:13]), up_true)
         res[name] = float(np.sqrt(np.mean(err[valid][err[valid] == err[valid]] ** 2)))
-    q0 = d.truth.quat_nb[0]
+    assert start is not None
+    q_true = d.truth.quat_nb[0]
+    # as ours: the vertical the accelerometers show over the initialisation window
+    q_window = _with_up(q_true, d.accel[:start].mean(axis=0))
     for name, cls in (("madgwick", Madgwick), ("mahony", Mahony)):
-        f = cls(gyr=d.rate, acc=d.accel, frequency=300.0, q0=q0)
-        err = _tilt_err_deg(_up_body_from_quat(np.asarray(f.Q)), up_true)
-        res[name] = float(np.sqrt(np.mean(err[start:] ** 2)))
+        for suffix, q0 in (("", q_window), (" from the true attitude", q_true)):
+            f = cls(gyr=d.rate, acc=d.accel, frequency=300.0, q0=q0)
+            err = _tilt_err_deg(_up_body_from_quat(np.asarray(f.Q)), up_true)
+            res[name + suffix] = float(np.sqrt(np.mean(err[start:] ** 2)))
     if scenario.startswith("static"):
         # the vertical the accelerometers show at rest (mean over the run): what any filter
         # without GPS converges to, since at rest a tilt and an accelerometer offset look alike

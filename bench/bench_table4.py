@@ -13,6 +13,15 @@ from Table 4 (``config/board_eth2000_table4.yaml``, comment above ``sensors:``).
 (defaults: 30 min, seed 0; the ENC03's Gauss–Markov bump sits at τ ≈ 200 s, so ``ins allan``
 reads it only from recordings of about 20 min or more; the ENV05's at τ ≈ 560 s needs hours —
 below that it reports the floor.)
+
+``nav_table4_live``: Tables 4 and 5 through the whole live graph (``daq_node`` on the same
+board file → ``strapdown_node`` in the paper's mode, no preroll, no GPS), as a user runs it:
+``ins demo --scenario static_level --duration 65 --no-gps --preset paper_unregulated`` (Table
+4: tilt and heading 30 s and 60 s after the initialisation) and ``--preset paper_regulated``
+(Table 5: horizontal position), ``--param daq_node.board_file=board_eth2000_table4.yaml``,
+seeds 0 … N−1, errors from the bag against the simulated truth (``ins report``'s table)::
+
+    INS_BENCH_SEEDS=5 python bench/run.py -k nav_table4_live
 """
 
 from __future__ import annotations
@@ -130,3 +139,67 @@ def table4_live() -> Iterable[Figure]:
         yield Figure(f"{key.replace('_', ' ')} drift, median of {len(runs)} windows of 65 s",
                      med[key], "°", baseline=paper, baseline_name="paper Table 4 (300 Hz)",
                      goal="within ×2")
+
+
+def _demo_rows(preset: str, seed: int, tmp: Path) -> dict[str, float]:
+    """One ``ins demo`` run on the Table 4 board in a paper preset: its drift at 30 and 60 s."""
+    from ins_bringup import report
+    from ins_bringup.summary import drift_rows
+
+    out = tmp / f"{preset}_{seed}"
+    procs = ProcessManager(repo_root() / "ros2_ws" / "install", tmp / "logs")
+    p = procs.start_cmd(
+        [str(procs.executable("ins_bringup", "ins")), "demo", "--scenario", "static_level",
+         "--duration", "65", "--seed", str(seed), "--no-gps", "--no-cockpit", "--no-replay",
+         "--preset", preset, "--param", f"daq_node.board_file={table4.BOARD_FILE}",
+         "--output", str(out)], name=f"demo_{preset}_{seed}")
+    try:
+        p.popen.wait(timeout=600)
+    finally:
+        procs.stop_all()
+    if p.popen.returncode != 0:
+        raise RuntimeError(f"ins demo failed: {p.output()[-800:]}")
+    bag = out / "run.mcap"
+    rows = drift_rows(report.run_data(report.load_recording(bag)))
+    res: dict[str, float] = {"missing": float(_missing_imu(bag))}
+    for r in rows:
+        at = f"{r.at_s:.0f}s"
+        res[f"tilt_{at}"], res[f"heading_{at}"] = r.tilt_deg, abs(r.heading_deg)
+        res[f"position_{at}"] = r.horiz_m
+    print(f"  {preset} seed {seed}: " + ", ".join(f"{k} {v:.2f}" for k, v in res.items()),
+          flush=True)
+    return res
+
+
+def _missing_imu(bag: Path, rate_hz: float = 300.0) -> int:
+    """IMU samples the bag lacks between its first and last (the simulated stamps are
+    regular): the drift figures are those of every sample."""
+    from ins_bag.reader import BagReader
+    from ins_common.cdr.decode import header_stamps_ns
+
+    with BagReader(bag) as r:
+        t = np.unique(header_stamps_ns([m.data for m in r.messages(["/imu/data_raw"])]))
+    return round((t[-1] - t[0]) * 1e-9 * rate_hz) + 1 - len(t)
+
+
+TABLE5 = {"position_30s": 8.0, "position_60s": 40.0}
+
+
+@case("nav_table4_live")
+def nav_table4_live() -> Iterable[Figure]:
+    """Paper Tables 4 and 5 live (daq_node → strapdown_node, no preroll) on the Table 4 board."""
+    seeds = int(os.environ.get("INS_BENCH_SEEDS", "5"))
+    with tempfile.TemporaryDirectory(prefix="bench_table4_nav_") as d:
+        tmp = Path(d)
+        for preset, paper, name in (("paper_unregulated", table4.TABLE4, "Table 4"),
+                                    ("paper_regulated", TABLE5, "Table 5")):
+            runs = [_demo_rows(preset, s, tmp) for s in range(seeds)]
+            yield Figure(f"{preset}: imu/data_raw samples missing in the bags (all seeds)",
+                         sum(r["missing"] for r in runs), "samples", goal="0")
+            for key, value in paper.items():
+                vals = [r[key] for r in runs if key in r]
+                unit = "m" if key.startswith("position") else "°"
+                yield Figure(f"{preset}: {key.replace('_', ' ')}, median of {len(vals)} "
+                             f"seeds (range {min(vals):.2f}–{max(vals):.2f})",
+                             float(np.median(vals)), unit, baseline=value,
+                             baseline_name=f"paper {name} (300 Hz)", goal="within ×2")
