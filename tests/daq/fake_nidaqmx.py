@@ -27,7 +27,8 @@ class FakeDevice:
 
     timebase_hz: float = 20e6
     fail_create: BaseException | None = None
-    overrun_at_read: int | None = None  # raise -200279 on this read call (0-based)
+    overrun_at_read: int | None = None  # raise overrun_code on this read call (0-based)
+    overrun_code: int = OVERRUN  # -200279; -200277 is the other code DAQmx gives for it
     fatal_at_read: int | None = None  # raise another DaqError on this read call
     overrun_gap_s: float = 0.2  # wall time "lost" in the overrun
     tasks: list[FakeTask] = field(default_factory=list)
@@ -120,7 +121,7 @@ class FakeReader:
         if dev.overrun_at_read == k:
             time.sleep(dev.overrun_gap_s)
             raise real_errors.DaqError("The application is not able to keep up with the "
-                                       "hardware acquisition.", OVERRUN)
+                                       "hardware acquisition.", dev.overrun_code)
         if dev.fatal_at_read == k:
             raise real_errors.DaqError("Device has been removed.", -88705)
         n = number_of_samples_per_channel

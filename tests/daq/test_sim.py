@@ -336,3 +336,20 @@ def test_the_quadratic_temperature_drift_is_per_degree_squared(board: Board, air
 def test_profile_times_ramp_and_step_must_be_positive(field: str, value: float) -> None:
     with pytest.raises(ConfigError, match="must be > 0"):
         TemperatureProfile(kind="chamber", **{field: value})
+
+
+def test_temperature_profile_defaults_are_the_nodes_and_the_papers() -> None:
+    """A profile built without every figure (``SimBoard``'s default, a script's) behaves as
+    daq_node's documented defaults (config/daq_node.yaml) and, for the chamber, as the paper:
+    each level held 20 min, then a 1 °C/min ramp."""
+    from ins_common.config import load_node_params
+
+    p = load_node_params(repo_root() / "config" / "daq_node.yaml")
+    d = TemperatureProfile()
+    assert (d.kind, d.start_c, d.end_c, d.tau_s, d.hold_s, d.step_c, d.ramp_c_per_min) == (
+        p["sim_temperature_profile"], p["sim_temperature_c"], p["sim_temperature_end_c"],
+        p["sim_temperature_tau_s"], p["sim_chamber_hold_s"], p["sim_chamber_step_c"],
+        p["sim_chamber_ramp_c_per_min"])
+    ch = TemperatureProfile(kind="chamber", start_c=60.0, end_c=10.0)
+    air = ch.air_c(np.array([0.0, 1199.9, 1200.0, 1230.0, 1800.0, 1800.0 + 1200.0]))
+    np.testing.assert_allclose(air, [60.0, 60.0, 60.0, 59.5, 50.0, 50.0])

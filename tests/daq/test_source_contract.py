@@ -132,8 +132,10 @@ def test_ni_configures_one_task_with_seven_channels(board: Board) -> None:
     assert task.closed and not task.running
 
 
-def test_ni_overrun_is_counted_restarted_and_reanchored(board: Board) -> None:
-    dev = FakeDevice(overrun_at_read=3, overrun_gap_s=0.3)
+@pytest.mark.parametrize("code", [-200279, -200277])  # not the module constant itself
+def test_ni_overrun_is_counted_restarted_and_reanchored(board: Board, code: int) -> None:
+    """Either DAQmx code for samples overwritten before they were read (-200279, -200277)."""
+    dev = FakeDevice(overrun_at_read=3, overrun_gap_s=0.3, overrun_code=code)
     src = NidaqmxSource(board, "Dev1", 1000.0, read_period_s=0.02, daq=make_fake(dev))
     try:
         src.start(T0_NS)
