@@ -126,6 +126,40 @@ def test_righting_rate_gate(gate: float, active: bool) -> None:
     assert core.righting.active is active
 
 
+@pytest.mark.parametrize("axis", [0, 1, 2])
+@pytest.mark.parametrize(("gate", "active"), [(0.1, False), (0.35, True)])
+def test_righting_rate_gate_on_every_axis(gate: float, active: bool, axis: int) -> None:
+    """The gate is on |ω|: a 0.2 rad/s rate about any one body axis (the specific force kept on
+    z, so only the rate gate can decide)."""
+    w = [0.0, 0.0, 0.0]
+    w[axis] = 0.2
+    core, t0 = _initialised(righting_rate_gate_rad_s=gate)
+    t, imu = _static(600, t0, w=(w[0], w[1], w[2]))
+    core.add_imu_block(t, imu)
+    assert core.righting.active is active
+
+
+def test_a_gated_righting_keeps_subtracting_each_axis_drift_estimate() -> None:
+    """Drifts of 4 and −3 mrad/s on x and y, learned by the loop in 60 s at rest; then the
+    accelerations gate the righting off: the published rate is still ω − b̂ on every axis
+    (≈ 0), each axis with its own estimate."""
+    d = (0.004, -0.003, 0.0)
+    core, t0 = _initialised(c_reg_phi=0.4, c_reg_omega=0.04, init_max_gravity_error_m_s2=1.0)
+    t, imu = _static(round(60.0 * RATE), t0, w=d)
+    core.add_imu_block(t, imu)
+    b = core.righting.bias_rad_s
+    assert b[0] == pytest.approx(d[0], rel=0.05) and b[1] == pytest.approx(d[1], rel=0.05)
+    t, imu = _static(300, int(t[-1]) + DT_NS, f=(0.0, 0.0, G + 0.8), w=d)
+    blk = core.add_imu_block(t, imu)
+    assert not core.righting.active
+    rate = blk.solution["rate_b_rad_s"][-1]
+    np.testing.assert_allclose(rate, np.subtract(d, core.righting.bias_rad_s), atol=1e-12)
+    assert np.abs(rate).max() < 3e-4
+    # the attitude integrates ω − b̂ too: 1 s gated turns it by less than the residual drift
+    eul = blk.solution["euler_rad"]
+    assert np.abs(eul[-1, :2] - eul[0, :2]).max() < 1e-5  # 3e-3 rad with b̂_z used for y
+
+
 @pytest.mark.parametrize("holdoff", [0.1, 2.0])
 def test_righting_holdoff_after_the_gate(holdoff: float) -> None:
     """After a 0.5 s burst of rotation above the gate the loop stays off for holdoff_s."""

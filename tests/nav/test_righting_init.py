@@ -258,3 +258,25 @@ def test_covariances_are_filled_and_grow_without_righting() -> None:
     assert last.pose_cov[0] > 10 * first.pose_cov[0]
     # The 1-σ position after 30 s covers the analytic ½·b·t² of the configured offset σ.
     assert math.sqrt(last.pose_cov[0]) > 0.5 * 0.03 * 30.0**2
+
+
+@pytest.mark.parametrize("axis", ["bank", "pitch", "heading"])
+def test_righting_compares_gravity_with_the_current_attitude(axis: str) -> None:
+    """A perfect IMU turning at 15°/s about each axis, righting on and active throughout (the
+    rotation is about the board itself: |f| = g, under the rate gate): the measured vertical is
+    compared with the attitude carried over this sample's rotation, so the loop pulls nowhere
+    (with the previous sample's attitude it pulls by the one-sample lag, 0.05° at 15°/s)."""
+    d = perfect_imu(make_trajectory("turntable", turntable_axis=axis, turntable_rate_deg_s=15.0,
+                                    rest_s=6.0), 36.0)
+    assert d.truth is not None
+    core = NavCore(make_config(righting=True, compensation=False, mechanisation="quaternion"))
+    blk = core.add_imu_block(d.t_ns, np.hstack([d.accel, d.rate]))
+    assert core.righting.active and blk.valid[-1]
+
+    def up(q: np.ndarray) -> np.ndarray:
+        w, x, y, z = q.T
+        return np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)
+
+    ok = blk.valid
+    c = np.einsum("ni,ni->n", up(blk.out[ok, 9:13]), up(d.truth.quat_nb[ok]))
+    assert np.degrees(np.arccos(np.clip(c, -1.0, 1.0))).max() < 0.005
