@@ -11,6 +11,7 @@ dispatchers, so the next call compiles the current code (and caches it again).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import tempfile
@@ -62,7 +63,9 @@ def invalidate_if_stale(dispatchers: Iterable[Any], sources: Iterable[Path]) -> 
         stale = True
         for c in caches:
             if str(c._cache_path) == cache_dir:
-                c.flush()
+                # numba found the directory writable; if it no longer is, numba compiles anyway
+                with contextlib.suppress(OSError):
+                    c.flush()
         try:
             Path(cache_dir).mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=cache_dir, prefix=".stamp-")
