@@ -17,7 +17,30 @@ published σ (RMS over the epochs) to the real RMS error, for tilt, heading and 
 The goal (issue 17): share 0.80–0.99 and ratio ≤ 4 everywhere. Run:
 
     INS_BENCH_SEEDS=5 python bench/run.py -k nav_consistency
-    python bench/bench_consistency.py [--seeds 5] [--scenario drive]   # the full table
+    python bench/bench_consistency.py [--seeds 5] [--scenario drive] [--truth assumed]
+
+The truth's unknowns (``INS_BENCH_TRUTH``, default ``drawn``). A consistency check in the
+Monte-Carlo sense (Bar-Shalom's NEES) draws the truth from the prior the filter states: a filter
+that carries σ = 5° of heading is honest when the heading it was told is off by N(0, 5°), not
+when it is exactly right. The simulated board already draws its zero offsets, scale factors and
+misalignments per seed; ``drawn`` (the default) draws the rest per seed as well, from the
+configuration's own ``init_heading_stddev_deg`` and ``init_tilt_stddev_deg``, with a generator
+seeded by the seed alone (the same standard-normal draw for every configuration of a seed):
+
+- the truth's initial heading is ``initial_heading_deg`` + N(0, init_heading_stddev) (the
+  trajectory's ``initial_yaw_rad``; the filter is still told ``initial_heading_deg``), in every
+  scenario;
+- static_level: the table is tilted by N(0, init_tilt_stddev) in bank and in pitch (every
+  configuration takes it for level: ``assume_level``, a tilt below ``level_tolerance_deg``).
+  static_tilted keeps its 10° / 5° (the defaults level it from gravity, whose prior is the
+  accelerometer offsets the board draws; the presets book the tilt gravity shows as
+  uncertainty), and the moving scenarios start level (``make_trajectory`` has no tilt for them).
+
+The paper presets state no prior of their own (the paper has no filter; ``presets/*.yaml`` set
+neither key): the covariance they publish starts from the node defaults' 1° and 5°, so those
+are drawn for them. ``INS_BENCH_TRUTH=assumed`` is the old test: the truth exactly what the
+filter assumes (the table exactly level, the heading exactly ``initial_heading_deg``), where the
+real error of those states is ~0 by construction and σ/error measures only the prior.
 
 ``INS_BENCH_BOARD=board_eth2000_table4.yaml`` simulates another board file of ``config/`` (the
 default is the board file ``daq_node`` uses, ``board_eth2000.yaml``).
@@ -26,6 +49,7 @@ default is the board file ``daq_node`` uses, ``board_eth2000.yaml``).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -55,15 +79,44 @@ def _config(name: str) -> Any:
     return navdata.make_config(righting=(name == "paper_regulated"))
 
 
-def run_one(scenario: str, config: str, seed: int) -> dict[str, tuple[float, float]]:
+TRUTHS = ("drawn", "assumed")
+
+
+def truth_mode() -> str:
+    mode = os.environ.get("INS_BENCH_TRUTH", "drawn")
+    if mode not in TRUTHS:
+        raise ValueError(f"INS_BENCH_TRUTH must be one of {', '.join(TRUTHS)}, not {mode!r}")
+    return mode
+
+
+def truth(scenario: str, cfg: Any, seed: int, mode: str) -> tuple[str, dict[str, float]]:
+    """The trajectory (name, make_trajectory options) the board runs for ``cfg`` and ``seed``:
+    the truth the filter assumes (``assumed``) or one drawn from the prior it states."""
+    heading = math.radians(cfg.initial_heading_deg)
+    if mode == "assumed":
+        return scenario, {"initial_yaw_rad": heading}
+    z = np.random.default_rng([seed, 17]).standard_normal(3)  # apart from the board's stream
+    ec = cfg.errors
+    opts = {"initial_yaw_rad": heading + float(z[0]) * ec.init_heading_stddev_rad}
+    if scenario == "static_level":
+        tilt = math.degrees(ec.init_tilt_stddev_rad)
+        return "static_tilted", {**opts, "tilt_bank_deg": float(z[1]) * tilt,
+                                 "tilt_pitch_deg": float(z[2]) * tilt}
+    return scenario, opts
+
+
+def run_one(scenario: str, config: str, seed: int,
+            mode: str = "drawn") -> dict[str, tuple[float, float]]:
     """{kind: (share inside 2σ, published σ / real RMS error)} for one run."""
     from ins_nav_core.core import NavCore
     from ins_sim.geodesy import geodetic_to_enu
 
-    d = navdata.sim_board_imu(scenario, SCENARIOS[scenario], seed=seed, rest_s=10.0)
+    cfg = _config(config)
+    name, opts = truth(scenario, cfg, seed, mode)
+    d = navdata.sim_board_imu(name, SCENARIOS[scenario], seed=seed, rest_s=10.0, **opts)
     gps = config.endswith("+gps")
     fixes, vels = (navdata.gps_measurements(d.truth, d.t_ns, seed=seed) if gps else ([], []))
-    core = NavCore(_config(config), navdata.compensation())
+    core = NavCore(cfg, navdata.compensation())
     valid, out, cov = navdata.run_aided(core, d, fixes, vels, latency_s=0.1)
     assert d.truth is not None
     off = (geodetic_to_enu(*core.aiding.datum, navdata.DATUM) if gps and core.aiding.datum
@@ -93,13 +146,13 @@ def run_one(scenario: str, config: str, seed: int) -> dict[str, tuple[float, flo
     return res
 
 
-def table(seeds: int, scenarios: list[str]) -> dict[tuple[str, str], dict[str, tuple[float,
-                                                                                     float]]]:
+def table(seeds: int, scenarios: list[str], mode: str = "drawn"
+          ) -> dict[tuple[str, str], dict[str, tuple[float, float]]]:
     """Median over seeds of each figure, per (scenario, configuration)."""
     out = {}
     for sc in scenarios:
         for cf in CONFIGS:
-            runs = [run_one(sc, cf, s) for s in range(seeds)]
+            runs = [run_one(sc, cf, s, mode) for s in range(seeds)]
             out[(sc, cf)] = {k: (float(np.median([r[k][0] for r in runs])),
                                  float(np.median([r[k][1] for r in runs]))) for k in KINDS}
     return out
@@ -117,7 +170,9 @@ def print_table(tab: dict[tuple[str, str], dict[str, tuple[float, float]]]) -> N
 def nav_consistency() -> list[Figure]:
     """Covariance honesty: share inside 2σ and σ/real error over scenarios × configurations."""
     seeds = int(os.environ.get("INS_BENCH_SEEDS", "3"))
-    tab = table(seeds, list(SCENARIOS))
+    mode = truth_mode()
+    tab = table(seeds, list(SCENARIOS), mode)
+    print(f"truth: {mode}")
     print_table(tab)
     figs = []
     for kind in KINDS:
@@ -136,5 +191,8 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--scenario", action="append", choices=list(SCENARIOS))
+    ap.add_argument("--truth", choices=TRUTHS, default=None,
+                    help="drawn from the filter's priors (default) or as assumed "
+                         "(default: INS_BENCH_TRUTH, else drawn)")
     a = ap.parse_args()
-    print_table(table(a.seeds, a.scenario or list(SCENARIOS)))
+    print_table(table(a.seeds, a.scenario or list(SCENARIOS), a.truth or truth_mode()))
