@@ -12,8 +12,11 @@ the paper's accel-gated righting). Each run navigates from the initialisation at
   pose covariance (χ² ≤ 6.18 is inside the 2σ ellipse); heading: φ_u against its σ;
 - horizontal position against the published 2×2 (GPS runs: in the datum's frame).
 
-Reported per (scenario, configuration): the share of epochs inside 2σ and the ratio of the
-published σ (RMS over the epochs) to the real RMS error, for tilt, heading and position.
+Reported per (scenario, configuration), pooled over the seeds (the average over Monte-Carlo
+runs of a consistency test; until 24 Dec the median over seeds of each run's figures): the share
+of all epochs inside 2σ and the ratio of the published σ (RMS over all epochs) to the real RMS
+error, for tilt, heading and position. With the truth drawn per seed, one run's error is one
+draw, so one run's share is near 0 or 1 and only the pool says how often 2σ holds.
 The goal (issue 17): share 0.80–0.99 and ratio ≤ 4 everywhere. Run:
 
     INS_BENCH_SEEDS=5 python bench/run.py -k nav_consistency
@@ -126,7 +129,7 @@ def run_one(scenario: str, config: str, seed: int,
     rate = round(1.0 / (t[1] - t[0]))
     idx = np.flatnonzero(valid & (t >= start))[::rate]
     if len(idx) == 0:
-        return {k: (float("nan"), float("nan")) for k in KINDS}
+        return {k: (float("nan"), float("nan"), float("nan")) for k in KINDS}
     c_est = navdata.quat_to_c(out[idx, 9:13])
     c_true = navdata.quat_to_c(d.truth.quat_nb[idx])
     dc = c_true @ np.swapaxes(c_est, 1, 2)  # ≈ I + [φ×]
@@ -134,27 +137,30 @@ def run_one(scenario: str, config: str, seed: int,
                           dc[:, 1, 0] - dc[:, 0, 1]], -1)
     pos_err = out[idx, 0:3] + off - d.truth.pos_n_m[idx]
     pose = cov[idx, 0:36].reshape(-1, 6, 6)
-    res: dict[str, tuple[float, float]] = {}
+    res: dict[str, tuple[float, float, float]] = {}
     for kind, err, blk in (("tilt", phi[:, :2], pose[:, 3:5, 3:5]),
                            ("heading", phi[:, 2:3], pose[:, 5:6, 5:6]),
                            ("position", pos_err[:, :2], pose[:, 0:2, 0:2])):
         chi2 = np.einsum("ni,ni->n", err, np.linalg.solve(blk, err[..., None])[..., 0])
         limit = 6.18 if err.shape[1] == 2 else 4.0
-        sigma = np.sqrt(np.mean(np.trace(blk, axis1=1, axis2=2)))
-        rms = np.sqrt(np.mean(np.sum(err ** 2, axis=1)))
-        res[kind] = (float(np.mean(chi2 <= limit)), float(sigma / max(rms, 1e-12)))
+        res[kind] = (float(np.mean(chi2 <= limit)),
+                     float(np.mean(np.trace(blk, axis1=1, axis2=2))),  # mean published σ²
+                     float(np.mean(np.sum(err ** 2, axis=1))))  # mean squared error
     return res
 
 
 def table(seeds: int, scenarios: list[str], mode: str = "drawn"
           ) -> dict[tuple[str, str], dict[str, tuple[float, float]]]:
-    """Median over seeds of each figure, per (scenario, configuration)."""
+    """Per (scenario, configuration), pooled over the seeds (every run has the same epochs):
+    the share of all epochs inside 2σ, and the RMS published σ over the RMS real error."""
     out = {}
     for sc in scenarios:
         for cf in CONFIGS:
             runs = [run_one(sc, cf, s, mode) for s in range(seeds)]
-            out[(sc, cf)] = {k: (float(np.median([r[k][0] for r in runs])),
-                                 float(np.median([r[k][1] for r in runs]))) for k in KINDS}
+            out[(sc, cf)] = {k: (float(np.mean([r[k][0] for r in runs])),
+                                 math.sqrt(sum(r[k][1] for r in runs)
+                                           / max(sum(r[k][2] for r in runs), 1e-24)))
+                             for k in KINDS}
     return out
 
 
