@@ -357,6 +357,15 @@ def test_unchunked_file_time_window(tmp_path: Path, written: list[int]) -> None:
         assert _times(r, log_time_order=False) == written
 
 
+def test_chunked_file_time_window(tmp_path: Path) -> None:
+    """Messages inside chunks: ``start_ns <= log_time < end_ns``, both ends exact."""
+    path = _handmade(tmp_path / "chunks.mcap", [_chunk([10, 20, 30]), _chunk([40, 50])])
+    with BagReader(path) as r:
+        assert _times(r, start_ns=T0_NS + 20, end_ns=T0_NS + 40) == [20, 30]
+        assert _times(r, start_ns=T0_NS + 21, end_ns=T0_NS + 50) == [30, 40]
+        assert _times(r, start_ns=T0_NS + 40) == [40, 50]
+
+
 def test_loose_messages_between_chunks_in_log_time_order(tmp_path: Path) -> None:
     path = _handmade(tmp_path / "mixed.mcap", [_msg(10), _chunk([5, 30]), _msg(20)])
     with BagReader(path) as r:

@@ -263,3 +263,25 @@ def test_sequences_as_write_gives_them(tmp_path: Path) -> None:
             got = [m.sequence for _, _, m in make_reader(fh).iter_messages()]
         assert got == [q % 2**32 for q in seqs]
     assert files["write"].read_bytes() == files["write_many"].read_bytes()
+
+
+def test_a_zero_header_stamp_is_a_publish_time_of_zero(tmp_path: Path) -> None:
+    """An unset stamp (0 s, 0 ns: a static transform, a node that never stamps) is a valid
+    publish time of 0, from write_many as from write."""
+    m = temperature(0)
+    m.header.stamp.sec, m.header.stamp.nanosec = 0, 0
+    data = serialize_message(m)
+    files = {}
+    for how in ("write", "write_many"):
+        (tmp_path / how).mkdir()
+        path = files[how] = tmp_path / how / "run.mcap"
+        with BagWriter(path, "zstd") as w:
+            w.add_channel("/imu/temperature", "sensor_msgs/msg/Temperature")
+            if how == "write":
+                w.write("/imu/temperature", data, T0_NS)
+            else:
+                w.write_many("/imu/temperature", [data], np.array([T0_NS]))
+    for path in files.values():
+        with path.open("rb") as fh:
+            assert [m.publish_time for _, _, m in make_reader(fh).iter_messages()] == [0]
+    assert files["write"].read_bytes() == files["write_many"].read_bytes()

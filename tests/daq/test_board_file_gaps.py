@@ -60,3 +60,12 @@ def test_adc_bits_are_an_integer_from_8_to_24(bits: object, ok: bool) -> None:
     else:
         with pytest.raises(ConfigError, match=r"'adc.bits' must be an integer 8…24"):
             parse_board(data)
+
+
+@pytest.mark.parametrize("v_max", [0.0, -1.0])
+def test_adc_v_max_must_exceed_v_min(v_max: float) -> None:
+    """Equal or below v_min (0 V in the file): refused, whatever the YAML objects are."""
+    data = yaml.safe_load(BOARD_YAML.read_text())
+    data["adc"]["v_max"] = v_max
+    with pytest.raises(ConfigError, match=r"'adc.v_max' must be greater than 'adc.v_min'"):
+        parse_board(data)

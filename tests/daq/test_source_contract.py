@@ -4,6 +4,7 @@ and the NI-DAQmx source on a fake at the nidaqmx boundary (tests/daq/fake_nidaqm
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from collections.abc import Callable, Iterator
 from types import SimpleNamespace
@@ -130,6 +131,19 @@ def test_ni_configures_one_task_with_seven_channels(board: Board) -> None:
     finally:
         src.stop()
     assert task.closed and not task.running
+
+
+@pytest.mark.parametrize(("asked", "seconds"), [(2.0, 10.0), (9.5, 10.0), (12.0, 12.0)])
+def test_ni_input_buffer_holds_at_least_10_s(board: Board, asked: float, seconds: float) -> None:
+    """The README's "a buffer of ≥ 10 s": a smaller buffer_s is raised to 10 s of samples."""
+    dev = FakeDevice()
+    src = NidaqmxSource(board, "Dev1", 300.0, buffer_s=asked, read_period_s=0.02,
+                        daq=make_fake(dev))
+    try:
+        src.start(T0_NS)
+        assert dev.tasks[0].in_stream.input_buf_size == math.ceil(seconds * 300.0)
+    finally:
+        src.stop()
 
 
 @pytest.mark.parametrize("code", [-200279, -200277])  # not the module constant itself

@@ -127,6 +127,23 @@ def test_a_gap_is_not_integrated_at_any_offset(block: int, with_temp: bool) -> N
         _same_as_blocks_of_one(t_ns, imu, block, with_temp, valid, out)
 
 
+@pytest.mark.parametrize("with_temp", [False, True], ids=["no_temperature", "temperature"])
+@pytest.mark.parametrize("block", BLOCKS)
+def test_a_backward_jump_is_not_integrated_at_any_offset(block: int, with_temp: bool) -> None:
+    """The stamps jump 1 s back at sample k (a looped bag): no step with a negative dt; a reset
+    is counted and a new initialisation starts there."""
+    for k in _offsets(block):
+        t_ns, imu = _imu()
+        t_ns[k:] -= 1_000_000_000
+        core, valid, out = _run(t_ns, imu, block, with_temp)
+        assert core.counters.resets_backwards == 1 and core.counters.resets_gap == 0, k
+        assert valid[k - 50:k].all(), k
+        assert not valid[k:k + N_INIT].any(), k
+        assert core.phase is NavPhase.INITIALISING
+        assert np.isfinite(out[valid]).all()
+        _same_as_blocks_of_one(t_ns, imu, block, with_temp, valid, out)
+
+
 def _same_without(k: int, t_ns: np.ndarray, imu: np.ndarray, with_temp: bool,
                   valid: np.ndarray, out: np.ndarray) -> None:
     """The solution equals the one of the same data (and temperatures) with sample ``k``
