@@ -199,8 +199,10 @@ def test_a_publish_from_another_thread_deadlocks_only_the_events_executor(
     """Why no shipped node defaults to the EventsExecutor (the module's list): a publisher on
     the main thread, a subscriber in the same process spun by the executor on a thread
     (from the executor's own timer it hangs too). rclpy
-    7.1.5: the SingleThreadedExecutor delivers, the EventsExecutor never returns from
-    ``publish`` (killed after 20 s). If this starts to deliver, the limitation is gone."""
+    7.1.5: the SingleThreadedExecutor delivers; with the EventsExecutor ``publish`` usually
+    never returns (killed after 20 s), and when it does (seen once in a CI run under load) the
+    message is not delivered within 5 s ("lost"). If this starts to deliver, the limitation is
+    gone."""
     import subprocess
     import sys
 
@@ -220,7 +222,7 @@ def test_a_publish_from_another_thread_deadlocks_only_the_events_executor(
     if kind == "single":
         assert not hung and "delivered" in out, out
     else:
-        assert hung and "delivered" not in out, out
+        assert (hung or "lost" in out) and "delivered" not in out, out
 
 
 def test_input_loss_counts_exactly_with_bare_first_messages() -> None:
