@@ -59,6 +59,8 @@ def _with_up(q: Any, up_b: Any) -> Any:
     """The attitude ``q`` (w, x, y, z; body → earth) turned about a body axis by the smallest
     rotation that makes its up (in body axes) point along ``up_b``: heading kept, tilt from
     ``up_b``."""
+    from ins_nav_core.attitude import quat_multiply
+
     u = _up_body_from_quat(np.asarray(q, dtype=float)[None, :])[0]
     a = np.asarray(up_b, dtype=float) / np.linalg.norm(up_b)
     axis = np.cross(u, a)
@@ -68,12 +70,7 @@ def _with_up(q: Any, up_b: Any) -> Any:
     half = 0.5 * math.atan2(s, c)
     # q ⊗ conj(r), r the body rotation taking u to a: up_body(q ⊗ r*) = R·u = a
     r = np.concatenate([[math.cos(half)], -math.sin(half) * axis / s])
-    w1, x1, y1, z1 = q
-    w2, x2, y2, z2 = r
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    return np.array(quat_multiply(tuple(map(float, q)), tuple(map(float, r))))
 
 
 def tilt_rms(scenario: str, seed: int) -> dict[str, float]:

@@ -106,10 +106,9 @@ def table4_live() -> Iterable[Figure]:
         allan = _allan_json(bag, tmp)
     rate_hz = 300.0
     rate = rec.rate_b_rad_s
-    expected = round(float(rec.t_s[-1] - rec.t_s[0]) * rate_hz) + 1
     yield Figure("recorded duration", rec.duration_s / 60.0, "min", goal=f"{minutes:g}")
-    yield Figure("imu/data_raw samples missing in the bag", float(expected - len(rate)),
-                 "samples", goal="0")
+    yield Figure("imu/data_raw samples missing in the bag",
+                 float(_missing_samples(rec.t_s, rate_hz)), "samples", goal="0")
     b = table4.board()
     lsb = table4.gyro_lsb_rad_s(b)
     rms = table4.white_rms_lsb(rate, rate_hz, lsb)
@@ -159,9 +158,11 @@ def _demo_rows(preset: str, seed: int, tmp: Path) -> dict[str, float]:
         procs.stop_all()
     if p.popen.returncode != 0:
         raise RuntimeError(f"ins demo failed: {p.output()[-800:]}")
+    from ins_calib.recording import load_recording
+
     bag = out / "run.mcap"
     rows = drift_rows(report.run_data(report.load_recording(bag)))
-    res: dict[str, float] = {"missing": float(_missing_imu(bag))}
+    res: dict[str, float] = {"missing": float(_missing_samples(load_recording(bag).t_s, 300.0))}
     for r in rows:
         at = f"{r.at_s:.0f}s"
         res[f"tilt_{at}"], res[f"heading_{at}"] = r.tilt_deg, abs(r.heading_deg)
@@ -171,15 +172,10 @@ def _demo_rows(preset: str, seed: int, tmp: Path) -> dict[str, float]:
     return res
 
 
-def _missing_imu(bag: Path, rate_hz: float = 300.0) -> int:
-    """IMU samples the bag lacks between its first and last (the simulated stamps are
-    regular): the drift figures are those of every sample."""
-    from ins_bag.reader import BagReader
-    from ins_common.cdr.decode import header_stamps_ns
-
-    with BagReader(bag) as r:
-        t = np.unique(header_stamps_ns([m.data for m in r.messages(["/imu/data_raw"])]))
-    return round((t[-1] - t[0]) * 1e-9 * rate_hz) + 1 - len(t)
+def _missing_samples(t_s: np.ndarray, rate_hz: float) -> int:
+    """IMU samples a recording lacks between its first and last (the simulated stamps are
+    regular)."""
+    return round(float(t_s[-1] - t_s[0]) * rate_hz) + 1 - len(t_s)
 
 
 TABLE5 = {"position_30s": 8.0, "position_60s": 40.0}
